@@ -1,0 +1,1 @@
+"""The `slam` command line (Typer): thin wrappers over `slamcore.workflows`."""

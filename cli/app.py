@@ -1,0 +1,34 @@
+"""The Typer application `slam`. Each stage lives in its own module and registers itself."""
+
+from __future__ import annotations
+
+import typer
+
+from cli import evaluate, prepare, stages
+from cli.common import setup_logging
+
+app = typer.Typer(
+    name="slam",
+    help="Neural implicit RGB-D SLAM for ground vehicles: prepare, track, map, run, mesh, eval.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging.")) -> None:
+    setup_logging(verbose)
+
+
+prepare.register(app)
+stages.register(app)
+evaluate.register(app)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,199 @@
+"""Named presets: dataset presets (`replica`, `tum`, `scannet`, `synthetic`, `tiny`) and the
+decoder variants of DESIGN.md section 6. Presets are plain functions returning configs."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from slamcore.config.sections import (
+    DecoderConfig,
+    EncodingConfig,
+    FieldConfig,
+    LossConfig,
+    MappingConfig,
+    RealtimeConfig,
+    RenderConfig,
+    SlamConfig,
+    TrackingConfig,
+)
+from slamcore.errors import ConfigError
+
+#: The thesis' alternating rule: Swish after layer 0, SELU after odd, Mish after even layers.
+THESIS_RULE = "swish-selu-mish"
+
+#: Activations usable alone after every hidden layer (the thesis' ablation).
+SINGLE_ACTIVATIONS: tuple[str, ...] = (
+    "relu",
+    "sigmoid",
+    "tanh",
+    "elu",
+    "selu",
+    "softplus",
+    "swish",
+    "mish",
+    "gelu",
+    "leakyrelu",
+)
+
+
+def replica() -> SlamConfig:
+    """Co-SLAM's Replica settings (the defaults)."""
+    return SlamConfig(preset="replica")
+
+
+def tum() -> SlamConfig:
+    """Co-SLAM's TUM settings (DESIGN.md section 5, bracketed values)."""
+    base = SlamConfig()
+    return dataclasses.replace(
+        base,
+        preset="tum",
+        field=dataclasses.replace(base.field, truncation=0.05),
+        render=RenderConfig(n_uniform=64, n_surface=21, surface_range=0.25, far=5.0),
+        losses=LossConfig(rgb=1.0, depth=0.1, sdf=5000.0, free_space=10.0, smooth=1e-8,
+                          smooth_patch=64),
+        tracking=dataclasses.replace(base.tracking, lr_rot=1e-2, lr_trans=1e-2),
+        mapping=dataclasses.replace(base.mapping, first_iterations=1000, iterations=20),
+    )
+
+
+def scannet() -> SlamConfig:
+    """ScanNet: TUM-like sampling with Replica's truncation and weights."""
+    base = SlamConfig()
+    return dataclasses.replace(
+        base,
+        preset="scannet",
+        render=RenderConfig(n_uniform=32, n_surface=11, surface_range=0.10, far=8.0),
+        mapping=dataclasses.replace(base.mapping, first_iterations=500),
+    )
+
+
+def synthetic() -> SlamConfig:
+    """The generator's ground-vehicle worlds: Replica settings, longer far plane."""
+    base = SlamConfig()
+    return dataclasses.replace(
+        base, preset="synthetic", render=dataclasses.replace(base.render, far=12.0)
+    )
+
+
+def tiny() -> SlamConfig:
+    """Small and fast, for tests: few levels, small tables, few rays and iterations."""
+    base = SlamConfig()
+    return dataclasses.replace(
+        base,
+        preset="tiny",
+        field=FieldConfig(
+            encoding=EncodingConfig(n_levels=4, log2_table_size=12, voxel_size=0.1,
+                                    base_resolution=8, oneblob_bins=8),
+            decoder=DecoderConfig(geo_features=7, sdf_hidden=16, color_hidden=16),
+            truncation=0.1,
+        ),
+        render=RenderConfig(n_uniform=12, n_surface=5, surface_range=0.1, far=12.0),
+        tracking=TrackingConfig(iterations=5, n_rays=128, border=4),
+        mapping=MappingConfig(first_iterations=30, iterations=5, n_rays=256,
+                              min_current_rays=32),
+        realtime=RealtimeConfig(working_width=80, working_height=60),
+    )
+
+
+PRESETS: dict[str, Callable[[], SlamConfig]] = {
+    "replica": replica,
+    "tum": tum,
+    "scannet": scannet,
+    "synthetic": synthetic,
+    "tiny": tiny,
+}
+
+
+def preset(name: str) -> SlamConfig:
+    """The dataset preset called `name`."""
+    try:
+        return PRESETS[name]()
+    except KeyError:
+        raise ConfigError(
+            f"unknown preset '{name}' (valid: {', '.join(PRESETS)})"
+        ) from None
+
+
+def _variant(name: str, activation: str, hidden: int, sdf_layers: int,
+             color_layers: int) -> DecoderConfig:
+    return DecoderConfig(name=name, activation=activation, sdf_hidden=hidden,
+                         sdf_layers=sdf_layers, color_hidden=hidden, color_layers=color_layers)
+
+
+DECODER_PRESETS: dict[str, DecoderConfig] = {
+    "relu": _variant("relu", "relu", 32, 2, 2),
+    THESIS_RULE: _variant(THESIS_RULE, THESIS_RULE, 32, 4, 4),
+    f"{THESIS_RULE}-2": _variant(f"{THESIS_RULE}-2", THESIS_RULE, 32, 2, 2),
+    f"{THESIS_RULE}-alt": _variant(f"{THESIS_RULE}-alt", THESIS_RULE, 128, 5, 3),
+    **{a: _variant(a, a, 32, 2, 2) for a in SINGLE_ACTIVATIONS if a != "relu"},
+}
+
+
+def decoder_preset(
+    name: str,
+    hidden: int | None = None,
+    layers: int | None = None,
+    color_hidden: int | None = None,
+    color_layers: int | None = None,
+    geo_features: int = 15,
+) -> DecoderConfig:
+    """The decoder variant `name`, with optional width/depth overrides.
+
+    `hidden`/`layers` set both networks; `color_hidden`/`color_layers` then set colour apart.
+    """
+    if name not in DECODER_PRESETS:
+        raise ConfigError(
+            f"unknown decoder '{name}' (valid: {', '.join(DECODER_PRESETS)})"
+        )
+    cfg = dataclasses.replace(DECODER_PRESETS[name], geo_features=geo_features)
+    for key, value in (("hidden", hidden), ("layers", layers),
+                       ("color_hidden", color_hidden), ("color_layers", color_layers)):
+        if value is not None and value <= 0:
+            raise ConfigError(f"decoder --{key.replace('_', '-')} must be positive, got {value}")
+    if hidden is not None:
+        cfg = dataclasses.replace(cfg, sdf_hidden=hidden, color_hidden=hidden)
+    if layers is not None:
+        cfg = dataclasses.replace(cfg, sdf_layers=layers, color_layers=layers)
+    if color_hidden is not None:
+        cfg = dataclasses.replace(cfg, color_hidden=color_hidden)
+    if color_layers is not None:
+        cfg = dataclasses.replace(cfg, color_layers=color_layers)
+    return cfg
+
+
+def validate(cfg: SlamConfig) -> SlamConfig:
+    """Check value ranges that types cannot express; raise `ConfigError` naming the key."""
+    d = cfg.field.decoder
+    valid_acts = (THESIS_RULE, *SINGLE_ACTIVATIONS)
+    if d.activation not in valid_acts:
+        raise ConfigError(
+            f"config key 'field.decoder.activation': unknown activation '{d.activation}' "
+            f"(valid: {', '.join(valid_acts)})"
+        )
+    positive = {
+        "field.decoder.sdf_hidden": d.sdf_hidden,
+        "field.decoder.sdf_layers": d.sdf_layers,
+        "field.decoder.color_hidden": d.color_hidden,
+        "field.decoder.color_layers": d.color_layers,
+        "field.encoding.n_levels": cfg.field.encoding.n_levels,
+        "field.truncation": cfg.field.truncation,
+        "tracking.n_rays": cfg.tracking.n_rays,
+        "mapping.n_rays": cfg.mapping.n_rays,
+        "mapping.keyframe_every": cfg.mapping.keyframe_every,
+        "mapping.map_every": cfg.mapping.map_every,
+        "mesh.voxel_size": cfg.mesh.voxel_size,
+    }
+    for key, value in positive.items():
+        if value <= 0:
+            raise ConfigError(f"config key '{key}' must be positive, got {value}")
+    if cfg.system.device not in ("auto", "cpu", "cuda"):
+        raise ConfigError(
+            f"config key 'system.device' must be auto, cpu or cuda, got '{cfg.system.device}'"
+        )
+    if cfg.field.encoding.backend not in ("auto", "torch", "cpp", "tcnn"):
+        raise ConfigError(
+            "config key 'field.encoding.backend' must be auto, torch, cpp or tcnn, "
+            f"got '{cfg.field.encoding.backend}'"
+        )
+    return cfg

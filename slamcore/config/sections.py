@@ -1,0 +1,174 @@
+"""Frozen configuration sections. Each component receives only its own section.
+
+Defaults are Co-SLAM's Replica settings (DESIGN.md section 5); presets change them.
+This module must not import torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class EncodingConfig:
+    """Hash grid + one-blob encodings.
+
+    Convention: `voxel_size` is the finest hash-grid cell in metres; the finest resolution is
+    the longest bound extent divided by it.
+    """
+
+    n_levels: int = 16
+    n_features: int = 2
+    base_resolution: int = 16
+    log2_table_size: int = 16
+    voxel_size: float = 0.02
+    init_scale: float = 1e-4
+    oneblob_bins: int = 16
+    backend: str = "auto"  # auto | torch | cpp | tcnn
+
+
+@dataclass(frozen=True)
+class DecoderConfig:
+    """SDF and colour MLPs (DESIGN.md section 6).
+
+    `activation` is a rule ("swish-selu-mish": the thesis' alternating rule) or one activation
+    name used after every hidden layer. `layers` counts linear layers.
+    """
+
+    name: str = "relu"
+    activation: str = "relu"
+    sdf_hidden: int = 32
+    sdf_layers: int = 2
+    color_hidden: int = 32
+    color_layers: int = 2
+    geo_features: int = 15
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """The neural scene field. Convention: `truncation` in metres."""
+
+    encoding: EncodingConfig = field(default_factory=EncodingConfig)
+    decoder: DecoderConfig = field(default_factory=DecoderConfig)
+    truncation: float = 0.10
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Ray sampling. Convention: distances in metres along z-normalised rays (t = depth)."""
+
+    n_uniform: int = 32
+    n_surface: int = 11
+    surface_range: float = 0.10
+    near: float = 0.0
+    far: float = 5.0
+    jitter: bool = True
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """Loss weights (Co-SLAM)."""
+
+    rgb: float = 5.0
+    depth: float = 0.1
+    sdf: float = 1000.0
+    free_space: float = 10.0
+    smooth: float = 1e-6
+    smooth_patch: int = 32
+    smooth_margin: float = 0.05
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Per-frame pose optimisation."""
+
+    iterations: int = 10
+    lr_rot: float = 1e-3
+    lr_trans: float = 1e-3
+    n_rays: int = 1024
+    border: int = 20
+    constant_velocity: bool = True
+    keep_best: bool = True
+    early_stop_delta: float = 0.0  # stop when the pose update (rad + m) falls below; 0 = never
+    lost_loss_factor: float = 10.0
+    min_valid_depth_fraction: float = 0.05
+    max_translation_step: float = 0.5
+    max_rotation_step_deg: float = 45.0
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """Field fitting and keyframe bundle adjustment."""
+
+    first_iterations: int = 200
+    iterations: int = 10
+    keyframe_every: int = 5
+    map_every: int = 5
+    keyframe_ray_fraction: float = 0.05
+    n_rays: int = 2048
+    min_current_rays: int = 100
+    lr: float = 1e-2
+    decoder_weight_decay: float = 1e-6
+    pose_lr_rot: float = 1e-3
+    pose_lr_trans: float = 1e-3
+    pose_update_every: int = 5
+    bundle_adjust: bool = True
+
+
+@dataclass(frozen=True)
+class MeshConfig:
+    """Marching cubes. Convention: `voxel_size` in metres."""
+
+    voxel_size: float = 0.02
+    chunk: int = 65536
+    cull: str = "none"  # none | frustum
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation protocol (DESIGN.md section 7). Convention: distances in metres."""
+
+    n_points: int = 200_000
+    completion_threshold: float = 0.05
+    n_views: int = 1000
+    view_size: int = 500
+    view_focal: float = 300.0
+    cull: str = "frustum"  # none | frustum | occlusion
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class RealtimeConfig:
+    """Live-rate processing (frames dropped rather than falling behind)."""
+
+    enabled: bool = False
+    offline: bool = False
+    working_width: int = 320
+    working_height: int = 240
+
+
+@dataclass(frozen=True)
+class SystemConfig:
+    """Process-wide settings."""
+
+    seed: int = 0
+    device: str = "auto"  # auto | cpu | cuda
+    threads: int = 0  # 0 = torch default
+    checkpoint_every: int = 1  # mapping steps between checkpoints
+    mixed_precision: bool = False
+
+
+@dataclass(frozen=True)
+class SlamConfig:
+    """The whole resolved configuration, recorded in every run's manifest."""
+
+    preset: str = "replica"
+    field: FieldConfig = field(default_factory=FieldConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    losses: LossConfig = field(default_factory=LossConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    mapping: MappingConfig = field(default_factory=MappingConfig)
+    mesh: MeshConfig = field(default_factory=MeshConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
+    system: SystemConfig = field(default_factory=SystemConfig)

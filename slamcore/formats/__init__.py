@@ -1,0 +1,1 @@
+"""File formats, each as a read/write pair: images and 16-bit depth, trajectories, PLY."""

@@ -1,0 +1,55 @@
+"""SO(3)/SE(3) exponential maps in torch, differentiable and free of singularity at zero.
+
+Convention: a pose update is (omega, tau): rotation vector in radians and translation in
+metres, applied on the left: T' = [exp(omega) | tau] @ T.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+def skew(w: Tensor) -> Tensor:
+    """Shape: (..., 3) -> (..., 3, 3)."""
+    zero = torch.zeros_like(w[..., 0])
+    wx, wy, wz = w.unbind(-1)
+    return torch.stack(
+        [zero, -wz, wy, wz, zero, -wx, -wy, wx, zero], dim=-1
+    ).reshape(w.shape[:-1] + (3, 3))
+
+
+def so3_exp(w: Tensor) -> Tensor:
+    """Rodrigues' formula with Taylor expansions near zero. Shape: (..., 3) -> (..., 3, 3)."""
+    theta2 = (w * w).sum(-1, keepdim=True)[..., None]
+    small = theta2 < 1e-8
+    theta2_safe = torch.where(small, torch.ones_like(theta2), theta2)
+    theta = theta2_safe.sqrt()
+    a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
+    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / theta2_safe)
+    k = skew(w)
+    eye = torch.eye(3, dtype=w.dtype, device=w.device).expand_as(k)
+    return eye + a * k + b * (k @ k)
+
+
+def so3_log(r: Tensor) -> Tensor:
+    """Rotation vectors of rotation matrices (angles below pi). Shape: (..., 3, 3) -> (..., 3)."""
+    cos = ((r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1 + 1e-7, 1 - 1e-7)
+    theta = torch.acos(cos)
+    vee = torch.stack(
+        [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]],
+        dim=-1,
+    )
+    sin = torch.sin(theta)
+    factor = torch.where(sin.abs() < 1e-6, 0.5 + theta**2 / 12, theta / (2 * sin))
+    return vee * factor[..., None]
+
+
+def apply_update(pose: Tensor, omega: Tensor, tau: Tensor) -> Tensor:
+    """Left-multiply `pose` by the update [exp(omega) | tau]. Shape: (..., 4, 4)."""
+    rot = so3_exp(omega)
+    out = torch.zeros_like(pose)
+    out[..., :3, :3] = rot @ pose[..., :3, :3]
+    out[..., :3, 3] = (rot @ pose[..., :3, 3, None])[..., 0] + tau
+    out[..., 3, 3] = 1.0
+    return out
