@@ -1,0 +1,2 @@
+"""Data: `Frame`, the canonical prepared-sequence reader/writer, one parser per raw dataset,
+preprocessing and the synthetic ground-vehicle world generator."""
