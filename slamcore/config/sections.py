@@ -63,6 +63,12 @@ class RenderConfig:
     near: float = 0.0
     far: float = 5.0
     jitter: bool = True
+    #: Width of the sigmoid bell that turns SDF into weights. "coslam": sigmoid(s / tr^2) with
+    #: s in metres, what Co-SLAM's code computes (it divides its SDF, already in truncation
+    #: units, by tr again); "truncation": sigmoid(s / tr), the formula as written in the paper.
+    weight_scale: str = "coslam"
+    #: Rays per chunk when rendering whole images for evaluation (no gradient).
+    eval_chunk: int = 8192
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,12 @@ class LossConfig:
     smooth: float = 1e-6
     smooth_patch: int = 32
     smooth_margin: float = 0.05
+    #: Grid spacing of the smoothness patch in metres (Co-SLAM smooth_vox; TUM 0.04).
+    smooth_voxel: float = 0.1
+    #: RGB weight of rays without valid depth (Co-SLAM rgb_missing; TUM 1.0).
+    rgb_missing: float = 0.05
+    #: Depths at or beyond this count as invalid (Co-SLAM depth_trunc; TUM 5.0). Metres.
+    depth_max: float = 100.0
 
 
 @dataclass(frozen=True)
@@ -122,6 +134,7 @@ class MeshConfig:
     voxel_size: float = 0.02
     chunk: int = 65536
     cull: str = "none"  # none | frustum
+    level: float = 0.0  # iso-level of the SDF in metres
 
 
 @dataclass(frozen=True)
@@ -133,8 +146,20 @@ class EvalConfig:
     n_views: int = 1000
     view_size: int = 500
     view_focal: float = 300.0
-    cull: str = "frustum"  # none | frustum | occlusion
+    cull: str = "occlusion"  # none | frustum | occlusion (= frustum + occlusion, Co-SLAM)
     seed: int = 0
+    max_time_diff: float = 0.01  # s, timestamp association (evo's default)
+    align_scale: bool = False  # Sim(3) instead of SE(3) alignment for ATE
+    rpe_delta_frames: int = 1
+    rpe_delta_m: float = 1.0  # RPE over segments of this path length (0 = skip)
+    fscore_threshold: float = 0.05
+    icp: bool = False  # ICP pre-alignment of the reconstruction (Co-SLAM protocol option)
+    icp_threshold: float = 0.1
+    min_valid_fraction: float = 0.2  # depth L1: skip views with fewer valid GT pixels
+    cull_max_cameras: int = 200  # cameras used for culling (evenly subsampled)
+    cull_tolerance: float = 0.03  # occlusion test slack
+    cull_max_depth: float = 0.0  # frustum far limit (0 = none)
+    max_scale_ratio: float = 10.0  # meshes whose sizes differ more are rejected (units)
 
 
 @dataclass(frozen=True)
