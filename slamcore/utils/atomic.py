@@ -31,6 +31,9 @@ def atomic_write(path: Path, writer: Callable[[Path], None]) -> Path:
     try:
         writer(tmp_path)
         os.replace(tmp_path, path)
+    except OSError as exc:
+        tmp_path.unlink(missing_ok=True)
+        raise SlamError(f"could not write {path}: {exc.strerror or exc}") from exc
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise

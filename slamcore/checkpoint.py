@@ -1,0 +1,160 @@
+"""The run folder (DESIGN.md section 4): the on-disk format shared by track, map, mesh, eval.
+
+Files: manifest.json (versions, resolved config, sequence + fingerprint, progress cursor),
+state.pt (everything for exact resume, loaded with weights_only=True), field.pt (field
+weights), poses.tum, keyframes.npz, timing.json, and later mesh.ply / metrics.json.
+Every write is atomic (write beside, then rename).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from slamcore import __version__
+from slamcore.config import SlamConfig, from_dict, to_dict
+from slamcore.errors import ConfigError, RunFolderError
+from slamcore.utils.atomic import atomic_write_bytes, atomic_write_text
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class Progress:
+    """Cursor: the last frame (sequence index) tracked and mapped, and the stages done."""
+
+    last_frame: int = -1
+    frames_done: int = 0
+    stages_done: list[str] = field(default_factory=list)
+    finished: bool = False
+
+
+@dataclass
+class Manifest:
+    """manifest.json. `config` is the full resolved SlamConfig as plain data."""
+
+    sequence: str
+    fingerprint: str
+    config: dict[str, Any]
+    mode: str
+    format_version: int = FORMAT_VERSION
+    package_version: str = __version__
+    device: str = ""
+    architecture: str = ""
+    progress: Progress = field(default_factory=Progress)
+
+    def slam_config(self) -> SlamConfig:
+        return from_dict(SlamConfig, self.config)
+
+
+def _manifest_from_json(data: dict[str, Any], path: Path) -> Manifest:
+    version = data.get("format_version")
+    if version != FORMAT_VERSION:
+        raise RunFolderError(
+            f"{path}: run folder format version {version!r} is not supported "
+            f"(this slam reads version {FORMAT_VERSION}); start a new run folder"
+        )
+    try:
+        progress = Progress(**data.pop("progress"))
+        return Manifest(progress=progress, **data)
+    except (TypeError, KeyError) as exc:
+        raise RunFolderError(f"{path}: malformed manifest ({exc})") from None
+
+
+class RunFolder:
+    """A run folder on disk."""
+
+    MANIFEST = "manifest.json"
+    STATE = "state.pt"
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    @property
+    def poses_path(self) -> Path:
+        return self.path / "poses.tum"
+
+    @property
+    def mesh_path(self) -> Path:
+        return self.path / "mesh.ply"
+
+    @property
+    def field_path(self) -> Path:
+        return self.path / "field.pt"
+
+    @property
+    def timing_path(self) -> Path:
+        return self.path / "timing.json"
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.path / "metrics.json"
+
+    def exists(self) -> bool:
+        return (self.path / self.MANIFEST).is_file()
+
+    def read_manifest(self) -> Manifest:
+        path = self.path / self.MANIFEST
+        if not path.is_file():
+            raise RunFolderError(f"{self.path} is not a run folder (no {self.MANIFEST})")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise RunFolderError(f"{path} is not valid JSON: {exc}") from None
+        return _manifest_from_json(data, path)
+
+    def write_manifest(self, manifest: Manifest) -> Path:
+        text = json.dumps(dataclasses.asdict(manifest), indent=2, sort_keys=True)
+        return atomic_write_text(self.path / self.MANIFEST, text + "\n")
+
+    def save_tensors(self, name: str, obj: Any) -> Path:
+        """torch.save to memory, then an atomic write (no torn file on a kill)."""
+        buf = io.BytesIO()
+        torch.save(obj, buf)
+        return atomic_write_bytes(self.path / name, buf.getvalue())
+
+    def load_tensors(self, name: str, device: torch.device | str = "cpu") -> Any:
+        path = self.path / name
+        if not path.is_file():
+            raise RunFolderError(f"{self.path} has no {name}")
+        try:
+            return torch.load(path, map_location=device, weights_only=True)
+        except Exception as exc:  # torch raises several types for a corrupt file
+            raise RunFolderError(f"{path} cannot be read: {exc}") from None
+
+    def write_json(self, name: str, data: dict[str, Any]) -> Path:
+        return atomic_write_text(self.path / name, json.dumps(data, indent=2, sort_keys=True)
+                                 + "\n")
+
+    def read_json(self, name: str) -> dict[str, Any]:
+        path = self.path / name
+        if not path.is_file():
+            raise RunFolderError(f"{self.path} has no {name}")
+        return json.loads(path.read_text())
+
+
+def check_compatible(manifest: Manifest, cfg: SlamConfig, fingerprint: str,
+                     run_path: Path) -> None:
+    """Refuse to resume a run with another sequence or a different model architecture."""
+    if manifest.fingerprint != fingerprint:
+        raise RunFolderError(
+            f"run folder {run_path} was made from another sequence ({manifest.sequence}); "
+            "use a new -o folder"
+        )
+    old = manifest.slam_config()
+    for key in ("field",):
+        if to_dict(getattr(old, key)) != to_dict(getattr(cfg, key)):
+            raise ConfigError(
+                f"run folder {run_path} was made with different '{key}' settings "
+                f"(decoder {old.field.decoder.name}, hidden {old.field.decoder.sdf_hidden}); "
+                "resume it without changing them, or use a new -o folder"
+            )

@@ -1,0 +1,1 @@
+"""SLAM: pose parameterisation, keyframe store, tracker, mapper and the per-frame loop."""

@@ -1,0 +1,103 @@
+"""Mapping: fit the field to the first frame, then joint optimisation of the field and the
+keyframe poses (bundle adjustment) on the Co-SLAM schedule.
+
+Convention: poses are c2w 4x4; the first keyframe's pose is held fixed (gauge).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from slamcore.config import MappingConfig
+from slamcore.slam.frames import FrameTensors, PixelSample, sample_pixels
+from slamcore.slam.keyframes import KeyframeStore
+from slamcore.slam.objective import Objective
+from slamcore.slam.pose import PoseUpdates
+from slamcore.slam.smoothness import SmoothnessTerm
+from slamcore.geometry.intrinsics import Intrinsics
+
+
+@dataclass(frozen=True)
+class MapResult:
+    """Outcome of one mapping step. Shape: keyframe_poses (K, 4, 4); current_pose (4, 4)."""
+
+    loss: float
+    iterations: int
+    keyframe_poses: Tensor
+    current_pose: Tensor
+
+
+def build_map_optimizer(field: nn.Module, cfg: MappingConfig) -> torch.optim.Adam:
+    """Adam over the field: grid tables at `lr`, decoders at `lr` with weight decay."""
+    grid, decoders = field.parameter_groups()  # type: ignore[operator]
+    return torch.optim.Adam([
+        {"params": grid, "lr": cfg.lr, "weight_decay": 0.0},
+        {"params": decoders, "lr": cfg.lr, "weight_decay": cfg.decoder_weight_decay},
+    ], betas=(0.9, 0.99))
+
+
+class Mapper:
+    """Owns the field optimiser; keyframe poses are optimised in each bundle adjustment."""
+
+    def __init__(self, cfg: MappingConfig, field: nn.Module, objective: Objective,
+                 smoothness: SmoothnessTerm, intrinsics: Intrinsics,
+                 generator: torch.Generator) -> None:
+        self.cfg = cfg
+        self.field = field
+        self.objective = objective
+        self.smoothness = smoothness
+        self.intrinsics = intrinsics
+        self.generator = generator
+        self.optimizer = build_map_optimizer(field, cfg)
+
+    def _step_field(self, loss: Tensor) -> None:
+        loss = loss + self.smoothness(self.field, self.generator)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+
+    def initialise(self, frame: FrameTensors, pose: Tensor) -> float:
+        """Fit the field to the first frame at its given pose."""
+        loss = float("nan")
+        for _ in range(self.cfg.first_iterations):
+            s = sample_pixels(frame, self.intrinsics, self.cfg.n_rays, 0, self.generator)
+            terms = self.objective(self.field, pose, s.dirs, s.rgb, s.depth, self.generator)
+            self._step_field(terms.total)
+            loss = float(terms.total.detach())
+        return loss
+
+    def optimise(self, frame: FrameTensors, pose: Tensor, keyframes: KeyframeStore,
+                 optimise_poses: bool) -> MapResult:
+        """One mapping step: `iterations` of rays from all keyframes + the current frame."""
+        kf_poses = keyframes.poses
+        free = PoseUpdates(torch.cat([kf_poses[1:], pose[None]]))
+        pose_opt = free.optimizer(self.cfg.pose_lr_rot, self.cfg.pose_lr_trans)
+        n_cur = max(self.cfg.min_current_rays, self.cfg.n_rays // (len(keyframes) + 1))
+        loss = float("nan")
+        for it in range(1, self.cfg.iterations + 1):
+            poses = torch.cat([kf_poses[:1], free()]) if optimise_poses else torch.cat(
+                [kf_poses, pose[None]])
+            terms = self._ba_loss(frame, poses, keyframes, n_cur)
+            self._step_field(terms)
+            loss = float(terms.detach())
+            if optimise_poses and it % self.cfg.pose_update_every == 0:
+                pose_opt.step()
+                pose_opt.zero_grad(set_to_none=True)
+        final = torch.cat([kf_poses[:1], free().detach()]) if optimise_poses else torch.cat(
+            [kf_poses, pose[None]])
+        return MapResult(loss=loss, iterations=self.cfg.iterations,
+                         keyframe_poses=final[:-1], current_pose=final[-1])
+
+    def _ba_loss(self, frame: FrameTensors, poses: Tensor, keyframes: KeyframeStore,
+                 n_cur: int) -> Tensor:
+        kf = keyframes.sample(self.cfg.n_rays - n_cur, self.generator)
+        cur: PixelSample = sample_pixels(frame, self.intrinsics, n_cur, 0, self.generator)
+        cur_id = torch.full((n_cur,), len(poses) - 1, dtype=torch.long, device=kf.depth.device)
+        ray_pose = poses[torch.cat([kf.keyframe, cur_id])]
+        terms = self.objective(self.field, ray_pose, torch.cat([kf.dirs, cur.dirs]),
+                               torch.cat([kf.rgb, cur.rgb]), torch.cat([kf.depth, cur.depth]),
+                               self.generator)
+        return terms.total

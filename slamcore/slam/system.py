@@ -1,0 +1,154 @@
+"""The per-frame SLAM loop: it only sequences tracking, mapping and keyframe bookkeeping.
+
+Convention: poses are c2w 4x4 tensors on the compute device.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field as dc_field
+from enum import Enum
+
+import torch
+from torch import Tensor, nn
+
+from slamcore.config import SlamConfig
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.slam.frames import FrameTensors, sample_pixels
+from slamcore.slam.keyframes import KeyframeStore
+from slamcore.slam.mapper import Mapper
+from slamcore.slam.objective import Objective
+from slamcore.slam.pose import constant_velocity
+from slamcore.slam.posegraph import PoseGraph
+from slamcore.slam.smoothness import SmoothnessTerm
+from slamcore.slam.tracker import Tracker, TrackResult
+
+log = logging.getLogger(__name__)
+
+
+class Mode(str, Enum):
+    """`slam`: track + map with bundle adjustment; `map`: known poses; `track`: frozen field."""
+
+    SLAM = "slam"
+    MAP = "map"
+    TRACK = "track"
+
+
+@dataclass(frozen=True)
+class FrameReport:
+    """What happened to one frame. Shape: pose (4, 4) c2w."""
+
+    index: int
+    pose: Tensor
+    track: TrackResult | None
+    mapped: bool
+    keyframe: bool
+    map_loss: float = float("nan")
+
+
+@dataclass
+class SystemCounters:
+    processed: int = 0
+    lost: int = 0
+    skipped: int = 0
+    lost_frames: list[int] = dc_field(default_factory=list)
+
+
+class SlamSystem:
+    """Tracker + mapper + keyframes + pose graph, driven one frame at a time."""
+
+    def __init__(self, cfg: SlamConfig, field: nn.Module, intrinsics: Intrinsics,
+                 bounds: Tensor, generator: torch.Generator, mode: Mode) -> None:
+        self.cfg = cfg
+        self.field = field
+        self.intrinsics = intrinsics
+        self.mode = mode
+        self.generator = generator
+        objective = Objective(cfg.render, cfg.losses, cfg.field.truncation)
+        self.tracker = Tracker(cfg.tracking, field, objective, intrinsics, generator)
+        self.mapper = Mapper(cfg.mapping, field, objective,
+                             SmoothnessTerm(cfg.losses, bounds, cfg.field.encoding.voxel_size),
+                             intrinsics, generator)
+        self.keyframes = KeyframeStore()
+        self.graph = PoseGraph()
+        self.counters = SystemCounters()
+
+    def _predict(self) -> Tensor:
+        kf = self.keyframes.poses
+        prev = self.graph.last(kf, 1)
+        assert prev is not None  # the first frame is never predicted
+        return constant_velocity(prev, self.graph.last(kf, 2) if self.cfg.tracking.constant_velocity else None)
+
+    def process(self, frame: FrameTensors, known_pose: Tensor | None) -> FrameReport:
+        """Process the next frame; `known_pose` is used for the first frame and in MAP mode."""
+        first = len(self.graph) == 0
+        track: TrackResult | None = None
+        if first or self.mode == Mode.MAP:
+            pose = known_pose if known_pose is not None else torch.eye(
+                4, dtype=frame.depth.dtype, device=frame.depth.device)
+        else:
+            track = self.tracker.track(frame, self._predict())
+            pose = track.pose
+            self._count(track, frame.index)
+        n = self.counters.processed
+        mapped, map_loss = False, float("nan")
+        if self.mode != Mode.TRACK and first:
+            map_loss, mapped = self.mapper.initialise(frame, pose), True
+        elif self.mode != Mode.TRACK and n % self.cfg.mapping.map_every == 0:
+            pose, map_loss = self._map(frame, pose)
+            mapped = True
+        is_kf = first or (self.mode != Mode.TRACK and n % self.cfg.mapping.keyframe_every == 0)
+        if is_kf:
+            self._add_keyframe(frame, pose)
+        self.graph.add(frame.index, frame.timestamp, pose, len(self.keyframes) - 1,
+                       self.keyframes.poses[-1])
+        self.counters.processed += 1
+        return FrameReport(frame.index, pose.detach(), track, mapped, is_kf, float(map_loss))
+
+    def _map(self, frame: FrameTensors, pose: Tensor) -> tuple[Tensor, float]:
+        ba = self.mode == Mode.SLAM and self.cfg.mapping.bundle_adjust
+        result = self.mapper.optimise(frame, pose, self.keyframes, optimise_poses=ba)
+        if ba:
+            self.keyframes.set_poses(result.keyframe_poses)
+        return result.current_pose, result.loss
+
+    def _add_keyframe(self, frame: FrameTensors, pose: Tensor) -> None:
+        h, w = frame.depth.shape
+        n = max(1, int(self.cfg.mapping.keyframe_ray_fraction * h * w))
+        s = sample_pixels(frame, self.intrinsics, n, 0, self.generator)
+        self.keyframes.add(frame.index, pose, s.dirs, s.rgb, s.depth)
+
+    def _count(self, track: TrackResult, index: int) -> None:
+        if track.lost:
+            self.counters.lost += 1
+            self.counters.lost_frames.append(index)
+
+    def trajectory(self) -> tuple[list[float], Tensor]:
+        """Timestamps and current c2w estimates of every processed frame. Shape: (N, 4, 4)."""
+        return self.graph.timestamps, self.graph.poses(self.keyframes.poses).detach()
+
+    def state(self) -> dict[str, object]:
+        """Everything needed to resume exactly (tensors, plain numbers; weights_only-safe)."""
+        return {
+            "field": self.field.state_dict(),
+            "map_optimizer": self.mapper.optimizer.state_dict(),
+            "keyframes": self.keyframes.state(),
+            "graph": self.graph.state(),
+            "generator": self.generator.get_state(),
+            "tracker_recent": list(self.tracker.recent),
+            "counters": {"processed": self.counters.processed, "lost": self.counters.lost,
+                         "skipped": self.counters.skipped,
+                         "lost_frames": list(self.counters.lost_frames)},
+        }
+
+    def load_state(self, state: dict[str, object], device: torch.device) -> None:
+        """Restore from `state()` output."""
+        self.field.load_state_dict(state["field"])  # type: ignore[arg-type]
+        self.mapper.optimizer.load_state_dict(state["map_optimizer"])  # type: ignore[arg-type]
+        self.keyframes = KeyframeStore.from_state(state["keyframes"], device)  # type: ignore[arg-type]
+        self.graph = PoseGraph.from_state(state["graph"], device)  # type: ignore[arg-type]
+        self.generator.set_state(state["generator"])  # type: ignore[arg-type]
+        self.tracker.recent = list(state["tracker_recent"])  # type: ignore[call-overload]
+        c = state["counters"]
+        self.counters = SystemCounters(c["processed"], c["lost"], c["skipped"],  # type: ignore[index]
+                                       list(c["lost_frames"]))  # type: ignore[index]

@@ -1,0 +1,108 @@
+"""Per-frame camera tracking: optimise the pose against the frozen field.
+
+Convention: poses are c2w 4x4; the tracker never reads ground truth.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from slamcore.config import TrackingConfig
+from slamcore.field.protocol import SceneFieldProtocol
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.slam.frames import FrameTensors, sample_pixels
+from slamcore.slam.objective import Objective
+from slamcore.slam.pose import PoseUpdates, relative_motion
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """Outcome of tracking one frame. Shape: pose (4, 4) c2w."""
+
+    pose: Tensor
+    loss: float
+    iterations: int
+    lost: bool = False
+    reason: str = ""
+
+
+@contextmanager
+def _frozen(module: object) -> Iterator[None]:
+    """No gradients to the field's parameters while tracking (only the pose is optimised)."""
+    params = [p for p in getattr(module, "parameters", list)() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
+
+
+class Tracker:
+    """Optimises one frame's pose starting from a prediction, keeping the best-loss pose."""
+
+    def __init__(self, cfg: TrackingConfig, field: SceneFieldProtocol, objective: Objective,
+                 intrinsics: Intrinsics, generator: torch.Generator) -> None:
+        self.cfg = cfg
+        self.field = field
+        self.objective = objective
+        self.intrinsics = intrinsics
+        self.generator = generator
+        self.recent: list[float] = []
+
+    def track(self, frame: FrameTensors, guess: Tensor) -> TrackResult:
+        """Track `frame` from the predicted pose `guess`; lost frames keep the prediction."""
+        if frame.valid_fraction() < self.cfg.min_valid_depth_fraction:
+            return self._lost(guess, f"frame {frame.index}: too few valid depth pixels")
+        sample = sample_pixels(frame, self.intrinsics, self.cfg.n_rays, self.cfg.border,
+                               self.generator)
+        with _frozen(self.field):
+            pose, loss, iters = self._optimise(guess, sample)
+        return self._check_health(frame.index, guess, pose, loss, iters)
+
+    def _optimise(self, guess: Tensor, sample) -> tuple[Tensor, float, int]:  # type: ignore[no-untyped-def]
+        params = PoseUpdates(guess[None])
+        opt = params.optimizer(self.cfg.lr_rot, self.cfg.lr_trans)
+        best_pose, best_loss, it = guess.detach().clone(), float("inf"), 0
+        for it in range(1, self.cfg.iterations + 1):
+            pose = params()[0]
+            terms = self.objective(self.field, pose, sample.dirs, sample.rgb, sample.depth,
+                                   self.generator)
+            loss = float(terms.total.detach())
+            if loss < best_loss or not self.cfg.keep_best:
+                best_loss, best_pose = loss, pose.detach().clone()
+            opt.zero_grad(set_to_none=True)
+            terms.total.backward()
+            before = torch.cat([params.omega.detach(), params.tau.detach()], -1).clone()
+            opt.step()
+            moved = torch.cat([params.omega.detach(), params.tau.detach()], -1) - before
+            if self.cfg.early_stop_delta > 0 and float(moved.abs().sum()) < self.cfg.early_stop_delta:
+                break
+        return best_pose, best_loss, it
+
+    def _check_health(self, index: int, guess: Tensor, pose: Tensor, loss: float,
+                      iters: int) -> TrackResult:
+        trans, rot = relative_motion(guess, pose)
+        if trans > self.cfg.max_translation_step or rot > self.cfg.max_rotation_step_deg * 3.14159 / 180:
+            return self._lost(guess, f"frame {index}: implausible motion ({trans:.2f} m, "
+                                     f"{rot * 57.3:.1f} deg from the prediction)")
+        level = sorted(self.recent)[len(self.recent) // 2] if self.recent else None
+        if level is not None and len(self.recent) >= 5 and loss > self.cfg.lost_loss_factor * level:
+            return self._lost(guess, f"frame {index}: tracking loss {loss:.3g} is "
+                                     f"{loss / level:.0f}x its running level")
+        self.recent = (self.recent + [loss])[-20:]
+        return TrackResult(pose=pose, loss=loss, iterations=iters)
+
+    def _lost(self, guess: Tensor, reason: str) -> TrackResult:
+        log.warning("lost: %s; falling back to the motion prediction", reason)
+        return TrackResult(pose=guess.detach().clone(), loss=float("nan"), iterations=0,
+                           lost=True, reason=reason)

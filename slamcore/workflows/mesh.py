@@ -1,0 +1,72 @@
+"""`slam mesh RUN`: marching cubes of the run's field, coloured by its colour decoder."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from slamcore.checkpoint import RunFolder
+from slamcore.data.sequence import Sequence
+from slamcore.errors import RunFolderError
+from slamcore.field.field import SceneField
+from slamcore.formats.ply import write_ply
+from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.mesh.marching import extract_mesh
+from slamcore.utils.runtime import resolve_device
+
+
+@dataclass(frozen=True)
+class MeshResult:
+    path: Path
+    vertices: int
+    faces: int
+
+
+def load_field(run: RunFolder, device: torch.device) -> tuple[SceneField, Sequence]:
+    """The run's field (final weights, or the last checkpoint of an unfinished run)."""
+    manifest = run.read_manifest()
+    cfg = manifest.slam_config()
+    seq = Sequence(Path(manifest.sequence))
+    bounds = torch.as_tensor(seq.bounds, dtype=torch.float32, device=device)
+    field = SceneField(cfg.field, bounds).to(device)
+    if run.field_path.is_file():
+        field.load_state_dict(run.load_tensors("field.pt", device))
+    elif run.file(RunFolder.STATE).is_file():
+        field.load_state_dict(run.load_tensors(RunFolder.STATE, device)["system"]["field"])
+    else:
+        raise RunFolderError(f"{run.path} holds no field yet: run `slam map` or `slam run`")
+    field.eval()
+    return field, seq
+
+
+def field_mesh(field: SceneField, bounds: np.ndarray, voxel: float, chunk: int) -> TriangleMesh:
+    """Marching cubes over `bounds` (2, 3) metres at `voxel` metres."""
+    device = next(field.parameters()).device
+
+    def sdf_fn(points: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            pts = torch.from_numpy(points).to(device, torch.float32)
+            return field.sdf(pts).cpu().numpy()
+
+    def color_fn(points: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            pts = torch.from_numpy(points).to(device, torch.float32)
+            return field.query(pts).color.cpu().numpy()
+
+    return extract_mesh(sdf_fn, bounds, voxel, chunk=chunk, color_fn=color_fn)
+
+
+def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
+             device_name: str = "auto") -> MeshResult:
+    """Extract and write the mesh of a run folder (default RUN/mesh.ply)."""
+    run = RunFolder(run_dir)
+    cfg = run.read_manifest().slam_config()
+    device = resolve_device(device_name)
+    field, seq = load_field(run, device)
+    mesh = field_mesh(field, np.asarray(seq.bounds), voxel or cfg.mesh.voxel_size,
+                      cfg.mesh.chunk)
+    path = write_ply(out or run.mesh_path, mesh)
+    return MeshResult(path, len(mesh.vertices), len(mesh.faces))

@@ -1,0 +1,240 @@
+"""`slam run`, `slam map` and `slam track`: the per-frame loop over a prepared sequence,
+writing a resumable run folder.
+
+Convention: estimated poses are c2w, written as TUM text (poses.tum) in the sequence's
+ground-truth frame (the first frame starts at its ground-truth pose when one exists).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from slamcore.checkpoint import Manifest, Progress, RunFolder, check_compatible
+from slamcore.config import SlamConfig, to_dict
+from slamcore.data.sequence import Sequence
+from slamcore.errors import DataError, RunFolderError
+from slamcore.field.field import SceneField
+from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
+from slamcore.geometry.align import umeyama
+from slamcore.slam.frames import FrameTensors
+from slamcore.slam.system import FrameReport, Mode, SlamSystem
+from slamcore.utils.runtime import device_name, make_generator, resolve_device
+from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SlamJob:
+    """What to run. `poses` (MAP mode): "gt" or a run folder whose poses.tum to use."""
+
+    sequence: Path
+    run: Path
+    cfg: SlamConfig
+    mode: Mode
+    poses: str = "gt"
+    stop_after: int | None = None  # process at most this many frames now (then stop, resumable)
+
+
+@dataclass(frozen=True)
+class SlamSummary:
+    run: Path
+    frames: int
+    lost: int
+    skipped: int
+    duration_s: float
+    fps: float
+    device: str
+    ate_rmse_m: float | None
+    finished: bool
+    written: tuple[Path, ...]
+
+
+def default_run_dir(sequence: Path) -> Path:
+    """./slam-out/<sequence name>/run (the sequence folder is often called `sequence`)."""
+    name = sequence.resolve().name
+    if name == "sequence":
+        name = sequence.resolve().parent.name
+    return Path("slam-out") / name / "run"
+
+
+def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
+    """Poses used for MAP mode / the first frame: GT, or another run's estimate."""
+    if job.mode != Mode.MAP or job.poses == "gt":
+        return seq.gt_poses
+    traj = read_tum(RunFolder(Path(job.poses)).poses_path)
+    lookup = {round(t, 6): p for t, p in zip(traj.timestamps, traj.poses)}
+    poses = np.full((len(seq), 4, 4), np.nan)
+    for i, t in enumerate(seq.timestamps):
+        if round(float(t), 6) in lookup:
+            poses[i] = lookup[round(float(t), 6)]
+    return poses
+
+
+def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
+              field: SceneField) -> tuple[RunFolder, Manifest]:
+    run = RunFolder(job.run)
+    fingerprint = seq.fingerprint()
+    if run.exists():
+        manifest = run.read_manifest()
+        check_compatible(manifest, job.cfg, fingerprint, job.run)
+        return run, manifest
+    if job.mode == Mode.TRACK:
+        raise RunFolderError(f"{job.run} holds no field to track against: run `slam map` first")
+    manifest = Manifest(sequence=str(job.sequence.resolve()), fingerprint=fingerprint,
+                        config=to_dict(job.cfg), mode=job.mode.value,
+                        device=device_name(device), architecture=field.describe())
+    run.write_manifest(manifest)
+    return run, manifest
+
+
+@dataclass
+class _Loop:
+    """Mutable bookkeeping of one job's frame loop."""
+
+    next_frame: int = 0
+    elapsed_s: float = 0.0
+    frames_timed: int = 0
+
+
+def _ate(system: SlamSystem, seq: Sequence) -> float:
+    """Current ATE RMSE (rigid alignment) against GT, NaN when not computable."""
+    gt = seq.gt_poses
+    if gt is None:
+        return float("nan")
+    _, est = system.trajectory()
+    ids = system.graph.frame_ids
+    ref = gt[ids][:, :3, 3]
+    ok = np.isfinite(ref).all(1)
+    if ok.sum() < 3:
+        return float("nan")
+    e = est.cpu().double().numpy()[:, :3, 3][ok]
+    aligned = umeyama(e, ref[ok]).apply(e)
+    return float(np.sqrt(((aligned - ref[ok]) ** 2).sum(1).mean()))
+
+
+def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
+          finished: bool) -> list[Path]:
+    """Checkpoint: state first (authoritative cursor), then the user-facing files."""
+    state = {"system": system.state(), "next_frame": loop.next_frame,
+             "elapsed_s": loop.elapsed_s, "frames_timed": loop.frames_timed}
+    written = [run.save_tensors(RunFolder.STATE, state)]
+    timestamps, poses = system.trajectory()
+    if len(timestamps):
+        traj = Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
+        written.append(write_tum(run.poses_path, traj))
+    manifest.progress = replace(manifest.progress, last_frame=loop.next_frame - 1,
+                                frames_done=system.counters.processed, finished=finished)
+    written.append(run.write_manifest(manifest))
+    return written
+
+
+def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
+            device: torch.device, mode: Mode) -> list[Path]:
+    written = [run.save_tensors("field.pt", system.field.state_dict())]
+    written.append(system.keyframes.save_npz(run.file("keyframes.npz")))
+    fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
+    written.append(run.write_json("timing.json", {
+        "device": device_name(device), "frames": loop.frames_timed,
+        "duration_s": loop.elapsed_s, "fps": fps, "lost_frames": system.counters.lost,
+        "skipped_frames": system.counters.skipped, "mode": mode.value}))
+    stage = {Mode.SLAM: "run", Mode.MAP: "map", Mode.TRACK: "track"}[mode]
+    if stage not in manifest.progress.stages_done:
+        manifest.progress.stages_done.append(stage)
+    return _save(run, manifest, system, loop, finished=True) + written
+
+
+def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.device) -> _Loop:
+    """Resume from state.pt (run/map), or load the mapped field (track)."""
+    if job.mode == Mode.TRACK:
+        system.field.load_state_dict(run.load_tensors("field.pt", device))
+        return _Loop()
+    if not run.file(RunFolder.STATE).is_file():
+        return _Loop()
+    state = run.load_tensors(RunFolder.STATE, device)
+    system.load_state(state["system"], device)
+    log.info("resuming %s at frame %d", run.path, state["next_frame"])
+    return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"])
+
+
+def _pose_tensor(poses: np.ndarray | None, i: int, device: torch.device) -> torch.Tensor | None:
+    if poses is None or not np.isfinite(poses[i]).all():
+        return None
+    return torch.from_numpy(poses[i]).to(device, torch.float32)
+
+
+def run_job(job: SlamJob, progress: ProgressCallback = no_progress) -> SlamSummary:
+    """Run (or resume) a job to the end of the sequence, or for `stop_after` frames."""
+    seq = Sequence(job.sequence)
+    device = resolve_device(job.cfg.system.device)
+    if job.cfg.system.threads > 0:
+        torch.set_num_threads(job.cfg.system.threads)
+    torch.manual_seed(job.cfg.system.seed)
+    bounds = torch.as_tensor(seq.bounds, dtype=torch.float32, device=device)
+    field = SceneField(job.cfg.field, bounds).to(device)
+    run, manifest = _open_run(job, seq, device, field)
+    system = SlamSystem(job.cfg, field, seq.intrinsics, bounds,
+                        make_generator(job.cfg.system.seed, device), job.mode)
+    loop = _restore(run, job, system, device)
+    known = _known_poses(job, seq)
+    if job.mode == Mode.MAP and known is None:
+        raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
+    written: list[Path] = []
+    budget = job.stop_after if job.stop_after is not None else len(seq)
+    while loop.next_frame < len(seq) and budget > 0:
+        report = _step(seq, system, known, loop, device)
+        budget -= 1
+        if report is not None and (report.mapped or loop.next_frame == len(seq)):
+            written = _save(run, manifest, system, loop, finished=False)
+        _emit(progress, job, seq, system, loop, report)
+    finished = loop.next_frame >= len(seq)
+    if finished:
+        written = _finish(run, manifest, system, loop, device, job.mode)
+    fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
+    ate = _ate(system, seq)
+    return SlamSummary(run.path, system.counters.processed, system.counters.lost,
+                       system.counters.skipped, loop.elapsed_s, fps, device_name(device),
+                       None if np.isnan(ate) else ate, finished, tuple(dict.fromkeys(written)))
+
+
+def _step(seq: Sequence, system: SlamSystem, known: np.ndarray | None, loop: _Loop,
+          device: torch.device) -> FrameReport | None:
+    """Process the next frame; frames with no valid depth are skipped, not fatal."""
+    i = loop.next_frame
+    start = time.perf_counter()
+    frame = seq.frame(i)
+    loop.next_frame += 1
+    if not (frame.depth > 0).any():
+        log.warning("frame %d has no valid depth: skipped", i)
+        system.counters.skipped += 1
+        return None
+    pose = _pose_tensor(known, i, device)
+    if system.mode == Mode.MAP and pose is None:
+        log.warning("frame %d has no valid pose: skipped", i)
+        system.counters.skipped += 1
+        return None
+    report = system.process(FrameTensors.from_frame(frame, device), pose)
+    if device.type != "cpu":
+        torch.cuda.synchronize(device)
+    loop.elapsed_s += time.perf_counter() - start
+    loop.frames_timed += 1
+    return report
+
+
+def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamSystem,
+          loop: _Loop, report: FrameReport | None) -> None:
+    loss = float("nan")
+    if report is not None and report.track is not None:
+        loss = report.track.loss
+    elif report is not None:
+        loss = report.map_loss
+    ate = _ate(system, seq) if report is not None and report.mapped else float("nan")
+    fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
+    progress(ProgressEvent(stage=job.mode.value, done=loop.next_frame, total=len(seq),
+                           loss=loss, fps=fps, ate_m=ate, lost=system.counters.lost))
