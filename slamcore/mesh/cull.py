@@ -1,0 +1,183 @@
+"""Culling a mesh to what cameras saw, and ray-cast depth rendering of a mesh (Open3D
+`RaycastingScene`, no display needed).
+
+Modes (as in Co-SLAM's evaluation): "none"; "frustum" keeps faces with a vertex inside some
+camera frustum (in front, inside the image, within the depth range); "occlusion" additionally
+requires that vertex not to be hidden behind the depth seen by that camera (the mesh's own
+rendered depth, or the given sensor depth maps), within a tolerance.
+
+Convention: poses are c2w 4x4 in metres, OpenCV camera axes (x right, y down, z forward);
+depth is z along the optical axis (ray directions have z = 1), 0 = no surface.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+
+import numpy as np
+import open3d as o3d
+import torch
+from numpy.typing import NDArray
+
+from slamcore.errors import ConfigError, DataError
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.geometry.rays import pixel_directions
+
+log = logging.getLogger(__name__)
+
+CULL_MODES = ("none", "frustum", "occlusion")
+
+
+def raycasting_scene(mesh: TriangleMesh) -> o3d.t.geometry.RaycastingScene:
+    """An Open3D ray-casting scene holding `mesh` (float32 vertices)."""
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
+                        o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)))
+    return scene
+
+
+def camera_directions(intr: Intrinsics) -> NDArray[np.float32]:
+    """Camera-frame ray directions (z = 1) through every pixel centre, row-major.
+
+    Shape: (H * W, 3).
+    """
+    v, u = torch.meshgrid(torch.arange(intr.height, dtype=torch.float64),
+                          torch.arange(intr.width, dtype=torch.float64), indexing="ij")
+    return pixel_directions(intr, u.reshape(-1), v.reshape(-1)).numpy().astype(np.float32)
+
+
+def cast_depth(scene: o3d.t.geometry.RaycastingScene, poses: NDArray[np.float64],
+               intr: Intrinsics) -> NDArray[np.float32]:
+    """Depth images of `scene` seen from `poses`, all views in one cast.
+
+    Shape: poses (B, 4, 4) c2w -> (B, H, W) float32, 0 where a ray hits nothing.
+    """
+    dirs = camera_directions(intr)
+    rot = poses[:, :3, :3].astype(np.float32)
+    world = np.einsum("bij,nj->bni", rot, dirs)
+    origins = np.broadcast_to(poses[:, None, :3, 3].astype(np.float32), world.shape)
+    rays = np.concatenate([origins, world], axis=-1).reshape(-1, 6)
+    t_hit = scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays)))["t_hit"].numpy()
+    depth = np.where(np.isfinite(t_hit), t_hit, 0.0).astype(np.float32)
+    return depth.reshape(len(poses), intr.height, intr.width)
+
+
+def render_depth(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intrinsics,
+                 batch: int = 4) -> Iterator[NDArray[np.float32]]:
+    """Depth images of `mesh` per camera, `batch` views per cast. Yields (H, W) float32."""
+    scene = raycasting_scene(mesh)
+    for start in range(0, len(poses), batch):
+        yield from cast_depth(scene, np.asarray(poses[start:start + batch]), intr)
+
+
+def project(points: NDArray[np.float64], c2w: NDArray[np.float64], intr: Intrinsics
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Pixel coordinates and depth of world points in one camera.
+
+    Shape: points (N, 3), c2w (4, 4) -> u (N,), v (N,), z (N,).
+    """
+    rot, trans = c2w[:3, :3], c2w[:3, 3]
+    cam = (points - trans) @ rot  # = R^T (p - t) per row
+    z = cam[:, 2]
+    safe = np.where(np.abs(z) > 1e-12, z, 1e-12)
+    u = intr.fx * cam[:, 0] / safe + intr.cx
+    v = intr.fy * cam[:, 1] / safe + intr.cy
+    return u, v, z
+
+
+def _in_frustum(u: NDArray[np.float64], v: NDArray[np.float64], z: NDArray[np.float64],
+                intr: Intrinsics, max_depth: float) -> NDArray[np.bool_]:
+    inside = (z > 1e-6) & (u >= -0.5) & (u < intr.width - 0.5) & (v >= -0.5)
+    inside &= v < intr.height - 0.5
+    if max_depth > 0:
+        inside &= z <= max_depth
+    return inside
+
+
+def _unoccluded(u: NDArray[np.float64], v: NDArray[np.float64], z: NDArray[np.float64],
+                depth: NDArray[np.float32], tolerance: float, sensor: bool) -> NDArray[np.bool_]:
+    """Shape: u, v, z (K,) of in-frustum points; depth (H, W)."""
+    col = np.clip(np.rint(u).astype(np.int64), 0, depth.shape[1] - 1)
+    row = np.clip(np.rint(v).astype(np.int64), 0, depth.shape[0] - 1)
+    seen = depth[row, col].astype(np.float64)
+    if sensor:  # a sensor saw nothing where its depth is invalid
+        return (seen > 0) & (z <= seen + tolerance)
+    return (seen <= 0) | (z <= seen + tolerance)  # a miss at a silhouette: not hidden
+
+
+def subsample_cameras(n: int, max_cameras: int) -> NDArray[np.int64]:
+    """At most `max_cameras` evenly spaced indices of range(n), first and last included."""
+    if max_cameras <= 0 or n <= max_cameras:
+        return np.arange(n, dtype=np.int64)
+    return np.unique(np.linspace(0, n - 1, max_cameras).round().astype(np.int64))
+
+
+def _check_inputs(mode: str, poses: NDArray[np.float64], depth_maps: NDArray | None,
+                  intr: Intrinsics) -> None:
+    if mode not in CULL_MODES:
+        raise ConfigError(f"config key 'eval.cull': unknown culling '{mode}' "
+                          f"(valid: {', '.join(CULL_MODES)})")
+    if mode != "none" and (poses.ndim != 3 or poses.shape[1:] != (4, 4) or len(poses) == 0):
+        raise DataError(f"culling needs camera poses of shape (N, 4, 4), got {poses.shape}")
+    if depth_maps is not None and depth_maps.shape != (len(poses), intr.height, intr.width):
+        raise DataError(f"depth maps {depth_maps.shape} do not match {len(poses)} cameras of "
+                        f"{intr.width}x{intr.height}")
+
+
+def visible_vertices(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intrinsics,
+                     mode: str = "occlusion", depth_maps: NDArray[np.float32] | None = None,
+                     max_depth: float = 0.0, tolerance: float = 0.03, max_cameras: int = 200
+                     ) -> NDArray[np.bool_]:
+    """Which vertices some camera saw. Shape: poses (N, 4, 4) c2w, depth_maps (N, H, W) or
+    None -> (V,) bool. Only a subsample of at most `max_cameras` cameras is used."""
+    poses = np.asarray(poses, dtype=np.float64)
+    _check_inputs(mode, poses, depth_maps, intr)
+    seen = np.zeros(len(mesh.vertices), dtype=bool)
+    if mode == "none":
+        return ~seen
+    ids = subsample_cameras(len(poses), max_cameras)
+    rendered = None
+    if mode == "occlusion" and depth_maps is None:
+        rendered = render_depth(mesh, poses[ids], intr)
+    for k in ids:
+        todo = np.nonzero(~seen)[0]
+        u, v, z = project(mesh.vertices[todo], poses[k], intr)
+        inside = _in_frustum(u, v, z, intr, max_depth)
+        if mode == "occlusion":
+            depth = next(rendered) if rendered is not None else depth_maps[k]
+            hit = np.nonzero(inside)[0]
+            inside[hit] = _unoccluded(u[hit], v[hit], z[hit], depth, tolerance,
+                                      sensor=rendered is None)
+        seen[todo[inside]] = True
+    return seen
+
+
+def keep_faces(mesh: TriangleMesh, face_mask: NDArray[np.bool_]) -> TriangleMesh:
+    """The sub-mesh of the selected faces, unused vertices dropped. Shape: face_mask (F,)."""
+    faces = mesh.faces[face_mask]
+    used = np.unique(faces)
+    remap = np.full(len(mesh.vertices), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    colors = None if mesh.colors is None else mesh.colors[used]
+    return TriangleMesh(vertices=mesh.vertices[used], faces=remap[faces], colors=colors)
+
+
+def cull_mesh(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intrinsics,
+              mode: str = "occlusion", depth_maps: NDArray[np.float32] | None = None,
+              max_depth: float = 0.0, tolerance: float = 0.03, max_cameras: int = 200
+              ) -> TriangleMesh:
+    """Keep the faces with at least one vertex seen by some camera (see `visible_vertices`).
+
+    Shape: poses (N, 4, 4) c2w; depth_maps (N, H, W) metres or None.
+    """
+    if mode == "none":
+        _check_inputs(mode, np.asarray(poses), None, intr)
+        return mesh
+    seen = visible_vertices(mesh, poses, intr, mode, depth_maps, max_depth, tolerance,
+                            max_cameras)
+    culled = keep_faces(mesh, seen[mesh.faces].any(axis=1))
+    log.info("culled mesh (%s, %d cameras): kept %d of %d faces", mode,
+             len(subsample_cameras(len(poses), max_cameras)), len(culled.faces), len(mesh.faces))
+    return culled

@@ -1,0 +1,105 @@
+"""Mesh culling to camera frusta and visibility, and ray-cast depth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slamcore.errors import ConfigError, DataError
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.mesh.cull import cull_mesh, project, render_depth, visible_vertices
+
+INTR = Intrinsics(width=100, height=80, fx=100.0, fy=100.0, cx=49.5, cy=39.5)
+
+
+def plane(half: float, z: float, n: int = 41) -> TriangleMesh:
+    """A square grid at depth z facing the camera at the origin."""
+    g = np.linspace(-half, half, n)
+    x, y = np.meshgrid(g, g)
+    verts = np.stack([x.ravel(), y.ravel(), np.full(x.size, z)], axis=1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3),
+                            np.stack([b, c, d], -1).reshape(-1, 3)])
+    return TriangleMesh(vertices=verts, faces=faces)
+
+
+def merge(*meshes: TriangleMesh) -> TriangleMesh:
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    return TriangleMesh(vertices=np.concatenate([m.vertices for m in meshes]),
+                        faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]))
+
+
+EYE = np.eye(4)[None]
+
+
+def test_render_depth_of_a_fronto_parallel_plane_is_its_distance() -> None:
+    depth = next(render_depth(plane(5.0, 2.0), EYE, INTR))
+    assert depth.shape == (80, 100)
+    np.testing.assert_allclose(depth, 2.0, rtol=1e-5)
+    # a camera looking away sees nothing
+    back = np.diag([-1.0, 1.0, -1.0, 1.0])[None]
+    assert not next(render_depth(plane(5.0, 2.0), back, INTR)).any()
+
+
+def test_frustum_keeps_exactly_the_faces_with_a_vertex_in_view() -> None:
+    mesh = plane(4.0, 2.0)
+    culled = cull_mesh(mesh, EYE, INTR, mode="frustum")
+    u, v, z = project(mesh.vertices, EYE[0], INTR)
+    inside = (u >= -0.5) & (u < 99.5) & (v >= -0.5) & (v < 79.5) & (z > 0)
+    expected = inside[mesh.faces].any(axis=1).sum()
+    assert len(culled.faces) == expected
+    # the view spans x in +-1 m and y in +-0.8 m at 2 m: kept vertices lie within one grid step
+    step = 8.0 / 40
+    assert np.abs(culled.vertices[:, 0]).max() <= 1.0 + step + 1e-9
+    assert np.abs(culled.vertices[:, 1]).max() <= 0.8 + step + 1e-9
+    assert 0 < len(culled.faces) < len(mesh.faces)
+
+
+def test_occlusion_removes_what_hides_behind_a_nearer_surface() -> None:
+    near, far = plane(0.3, 1.0, 11), plane(0.7, 2.0, 41)
+    mesh = merge(near, far)
+    frustum = visible_vertices(mesh, EYE, INTR, mode="frustum")
+    occl = visible_vertices(mesh, EYE, INTR, mode="occlusion")
+    assert frustum.all()  # everything is in view
+    far_seen = occl[len(near.vertices):]
+    fv = far.vertices
+    shadow = (np.abs(fv[:, 0]) < 0.55) & (np.abs(fv[:, 1]) < 0.55)  # behind the near plane
+    outside = (np.abs(fv[:, 0]) > 0.65) | (np.abs(fv[:, 1]) > 0.65)
+    assert not far_seen[shadow].any()
+    assert far_seen[outside].all()
+    assert occl[: len(near.vertices)].all()
+
+
+def test_sensor_depth_maps_give_the_same_visibility_as_rendered_depth() -> None:
+    mesh = merge(plane(0.3, 1.0, 11), plane(0.7, 2.0, 41))
+    depth = np.stack(list(render_depth(mesh, EYE, INTR)))
+    a = visible_vertices(mesh, EYE, INTR, mode="occlusion")
+    b = visible_vertices(mesh, EYE, INTR, mode="occlusion", depth_maps=depth)
+    differ = np.nonzero(a != b)[0]
+    # they differ only on the silhouette of the far plane (a pixel just beyond its edge)
+    assert np.all(np.abs(mesh.vertices[differ, :2]).max(axis=1) > 0.7 - 1e-9)
+    # without any valid sensor depth nothing was seen
+    none = visible_vertices(mesh, EYE, INTR, mode="occlusion", depth_maps=np.zeros_like(depth))
+    assert not none.any()
+
+
+def test_max_depth_and_camera_subsampling() -> None:
+    mesh = merge(plane(0.3, 1.0, 11), plane(0.7, 2.0, 41))
+    seen = visible_vertices(mesh, EYE, INTR, mode="frustum", max_depth=1.5)
+    assert seen[:121].all() and not seen[121:].any()
+    # many cameras, only a subsample used: a camera turned away adds nothing
+    poses = np.repeat(EYE, 50, axis=0)
+    assert visible_vertices(mesh, poses, INTR, mode="frustum", max_cameras=5).all()
+
+
+def test_none_keeps_the_mesh_and_bad_inputs_are_errors() -> None:
+    mesh = plane(1.0, 2.0, 5)
+    assert cull_mesh(mesh, EYE, INTR, mode="none") is mesh
+    with pytest.raises(ConfigError, match="culling"):
+        cull_mesh(mesh, EYE, INTR, mode="sideways")
+    with pytest.raises(DataError, match="poses"):
+        cull_mesh(mesh, np.eye(4), INTR, mode="frustum")
+    with pytest.raises(DataError, match="depth maps"):
+        visible_vertices(mesh, EYE, INTR, mode="occlusion", depth_maps=np.zeros((1, 5, 5)))
