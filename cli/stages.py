@@ -1,19 +1,131 @@
-"""`slam track`, `slam map`, `slam run`, `slam mesh` (placeholders until their issues land)."""
+"""`slam run`, `slam map`, `slam track`, `slam mesh`: the SLAM stages over a run folder."""
 
 from __future__ import annotations
 
-import typer
+import math
+from pathlib import Path
 
-from cli.common import not_yet
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from cli.common import console, out, print_written, user_errors
+from slamcore.config import SlamConfig, build_config
+from slamcore.workflows.mesh import mesh_run
+from slamcore.workflows.progress import ProgressEvent
+from slamcore.workflows.slam import (
+    SlamJob,
+    SlamSummary,
+    default_run_dir,
+    default_sequence,
+    run_config,
+    run_job,
+    suggest_preset,
+)
+
+SEQUENCE = typer.Argument(None, help="Prepared sequence folder (default: bundled sample_data/).")
+RUN_OUT = typer.Option(None, "-o", "--out", help="Run folder (default: ./slam-out/<name>/run).")
+PRESET = typer.Option(None, "--preset", help="replica|tum|scannet|synthetic|tiny (default: "
+                      "from the sequence's source format).")
+DECODER = typer.Option(None, "--decoder", help="Decoder variant, e.g. relu, swish-selu-mish.")
+HIDDEN = typer.Option(None, "--hidden", help="Hidden width of both decoders.")
+LAYERS = typer.Option(None, "--layers", help="Linear layers of both decoders.")
+COLOR_HIDDEN = typer.Option(None, "--color-hidden", help="Hidden width of the colour decoder.")
+COLOR_LAYERS = typer.Option(None, "--color-layers", help="Linear layers of the colour decoder.")
+DEVICE = typer.Option("auto", "--device", help="auto|cpu|cuda.")
+SEED = typer.Option(None, "--seed", help="Random seed (system.seed).")
+SETS = typer.Option(None, "--set", help="Override a config key: --set tracking.iterations=5.")
+CONFIG = typer.Option(None, "--config", help="TOML file of config overrides.")
+
+
+def _config(sequence: Path, preset: str | None, decoder: str | None, hidden: int | None,
+            layers: int | None, color_hidden: int | None, color_layers: int | None,
+            device: str, seed: int | None, sets: list[str] | None,
+            config: Path | None) -> SlamConfig:
+    overrides = [f"system.device={device}"]
+    if seed is not None:
+        overrides.append(f"system.seed={seed}")
+    return build_config(preset or suggest_preset(sequence), config,
+                        overrides + list(sets or []), decoder, hidden, layers, color_hidden,
+                        color_layers)
+
+
+def _progress_bar(label: str) -> Progress:
+    return Progress(TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console,
+                    transient=False)
+
+
+def _drive(job: SlamJob, label: str) -> SlamSummary:
+    with _progress_bar(label) as bar:
+        task = bar.add_task(label, total=None, info="")
+        last_ate = [math.nan]
+
+        def update(ev: ProgressEvent) -> None:
+            if not math.isnan(ev.ate_m):
+                last_ate[0] = ev.ate_m
+            info = f"loss {ev.loss:.4g}  {ev.fps:.2f} fps  lost {ev.lost}"
+            if not math.isnan(last_ate[0]):
+                info += f"  ATE {last_ate[0] * 100:.2f} cm"
+            bar.update(task, completed=ev.done, total=ev.total, info=info)
+
+        return run_job(job, update)
+
+
+def _report(summary: SlamSummary) -> None:
+    print_written(list(summary.written))
+    ate = f", ATE RMSE {summary.ate_rmse_m * 100:.2f} cm" if summary.ate_rmse_m is not None else ""
+    state = "finished" if summary.finished else "stopped (resumable)"
+    out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
+              f"({summary.fps:.2f} fps on {summary.device}), lost {summary.lost}, "
+              f"skipped {summary.skipped}{ate}", highlight=False)
 
 
 def register(app: typer.Typer) -> None:
-    for name in ("track", "map", "run", "mesh"):
-        app.command(name, help="Not yet available.")(_placeholder(name))
+    @app.command("run")
+    @user_errors
+    def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PRESET,
+                decoder: str = DECODER, hidden: int = HIDDEN, layers: int = LAYERS,
+                color_hidden: int = COLOR_HIDDEN, color_layers: int = COLOR_LAYERS,
+                device: str = DEVICE, seed: int = SEED, sets: list[str] = SETS,
+                config: Path = CONFIG) -> None:
+        """Track and map a prepared sequence (resumes an existing run folder)."""
+        seq = sequence or default_sequence()
+        cfg = _config(seq, preset, decoder, hidden, layers, color_hidden, color_layers,
+                      device, seed, sets, config)
+        _report(_drive(SlamJob(seq, out_dir or default_run_dir(seq), cfg, "slam"), "run"))
 
+    @app.command("map")
+    @user_errors
+    def map_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT,
+                poses: str = typer.Option("gt", "--poses", help="gt or a RUN folder."),
+                preset: str = PRESET, decoder: str = DECODER, hidden: int = HIDDEN,
+                layers: int = LAYERS, color_hidden: int = COLOR_HIDDEN,
+                color_layers: int = COLOR_LAYERS, device: str = DEVICE, seed: int = SEED,
+                sets: list[str] = SETS, config: Path = CONFIG) -> None:
+        """Fit the field with known poses (ground truth, or an earlier run's estimate)."""
+        seq = sequence or default_sequence()
+        cfg = _config(seq, preset, decoder, hidden, layers, color_hidden, color_layers,
+                      device, seed, sets, config)
+        job = SlamJob(seq, out_dir or default_run_dir(seq), cfg, "map", poses=poses)
+        _report(_drive(job, "map"))
 
-def _placeholder(name: str):  # type: ignore[no-untyped-def]
-    def _cmd() -> None:
-        not_yet(name)
+    @app.command("track")
+    @user_errors
+    def track_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT,
+                  device: str = DEVICE, sets: list[str] = SETS) -> None:
+        """Track a sequence against the field already in RUN (made by `slam map`)."""
+        seq = sequence or default_sequence()
+        run = out_dir or default_run_dir(seq)
+        cfg = run_config(run, [f"system.device={device}", *(sets or [])])
+        _report(_drive(SlamJob(seq, run, cfg, "track"), "track"))
 
-    return _cmd
+    @app.command("mesh")
+    @user_errors
+    def mesh_cmd(run: Path = typer.Argument(..., help="Run folder."),
+                 voxel: float = typer.Option(None, "--voxel", help="Voxel size in metres."),
+                 out_path: Path = typer.Option(None, "-o", "--out", help="Mesh PLY path."),
+                 device: str = DEVICE) -> None:
+        """Extract the mesh of a run's field (marching cubes, vertex colours)."""
+        result = mesh_run(run, voxel, out_path, device)
+        print_written([result.path])
+        out.print(f"{result.vertices} vertices, {result.faces} faces", highlight=False)

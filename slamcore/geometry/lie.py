@@ -33,15 +33,19 @@ def so3_exp(w: Tensor) -> Tensor:
 
 
 def so3_log(r: Tensor) -> Tensor:
-    """Rotation vectors of rotation matrices (angles below pi). Shape: (..., 3, 3) -> (..., 3)."""
-    cos = ((r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1 + 1e-7, 1 - 1e-7)
-    theta = torch.acos(cos)
+    """Rotation vectors of rotation matrices (angles below pi). Shape: (..., 3, 3) -> (..., 3).
+
+    Uses atan2(|vee| / 2, (trace - 1) / 2), accurate for small and large angles alike.
+    """
     vee = torch.stack(
         [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]],
         dim=-1,
     )
-    sin = torch.sin(theta)
-    factor = torch.where(sin.abs() < 1e-6, 0.5 + theta**2 / 12, theta / (2 * sin))
+    sin = vee.norm(dim=-1) / 2
+    cos = (r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2
+    theta = torch.atan2(sin, cos)
+    small = sin < 1e-6
+    factor = torch.where(small, 0.5 + theta**2 / 12, theta / (2 * torch.where(small, 1.0, sin)))
     return vee * factor[..., None]
 
 

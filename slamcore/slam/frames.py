@@ -11,6 +11,7 @@ from torch import Tensor
 from slamcore.data.frame import Frame
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.rays import pixel_directions
+from slamcore.render.rays import sample_pixels as draw_pixels
 
 
 @dataclass(frozen=True)
@@ -46,19 +47,11 @@ class PixelSample:
 
 
 def sample_pixels(frame: FrameTensors, intr: Intrinsics, n: int, border: int,
-                  generator: torch.Generator, valid_only: bool = True) -> PixelSample:
-    """`n` pixels drawn uniformly (with replacement) away from a `border`, preferring pixels
-    with valid depth (all pixels when fewer than n are valid)."""
+                  generator: torch.Generator) -> PixelSample:
+    """`n` distinct pixels drawn uniformly at least `border` pixels from the image edge, with
+    their camera-frame rays (z = 1) and colour/depth targets (depth 0 = invalid)."""
     h, w = frame.depth.shape
-    b = min(border, (min(h, w) - 1) // 2)
-    inner = frame.depth[b:h - b, b:w - b]
-    mask = inner > 0 if valid_only else torch.ones_like(inner, dtype=torch.bool)
-    flat = torch.nonzero(mask.reshape(-1), as_tuple=True)[0]
-    if len(flat) < 1:
-        flat = torch.arange(inner.numel(), device=inner.device)
-    pick = torch.randint(len(flat), (n,), generator=generator, device=generator.device)
-    idx = flat[pick.to(flat.device)]
-    v = idx // inner.shape[1] + b
-    u = idx % inner.shape[1] + b
+    n = min(n, (h - 2 * border) * (w - 2 * border))
+    u, v = draw_pixels(h, w, n, border, generator, frame.depth.device)
     dirs = pixel_directions(intr, u.to(frame.depth.dtype), v.to(frame.depth.dtype))
     return PixelSample(dirs=dirs, rgb=frame.rgb[v, u], depth=frame.depth[v, u])

@@ -37,7 +37,7 @@ class SlamJob:
     sequence: Path
     run: Path
     cfg: SlamConfig
-    mode: Mode
+    mode: Mode | str
     poses: str = "gt"
     stop_after: int | None = None  # process at most this many frames now (then stop, resumable)
 
@@ -54,6 +54,24 @@ class SlamSummary:
     ate_rmse_m: float | None
     finished: bool
     written: tuple[Path, ...]
+
+
+PRESET_FOR_SOURCE = {"tum": "tum", "replica": "replica", "scannet": "scannet",
+                     "synthetic": "synthetic", "sevenscenes": "scannet", "folder": "replica"}
+
+
+def default_sequence() -> Path:
+    """The bundled sample sequence (`sample_data/` at the repository root)."""
+    path = Path(__file__).resolve().parents[2] / "sample_data"
+    if not (path / "sequence.json").is_file():
+        raise DataError(f"no SEQUENCE given and the bundled sample sequence {path} is missing; "
+                        "regenerate it with scripts/make_sample_data.sh")
+    return path
+
+
+def suggest_preset(sequence: Path) -> str:
+    """The dataset preset matching a prepared sequence's source format."""
+    return PRESET_FOR_SOURCE.get(Sequence(sequence).meta.source_format, "replica")
 
 
 def default_run_dir(sequence: Path) -> Path:
@@ -171,6 +189,7 @@ def _pose_tensor(poses: np.ndarray | None, i: int, device: torch.device) -> torc
 
 def run_job(job: SlamJob, progress: ProgressCallback = no_progress) -> SlamSummary:
     """Run (or resume) a job to the end of the sequence, or for `stop_after` frames."""
+    job = replace(job, mode=Mode(job.mode))
     seq = Sequence(job.sequence)
     device = resolve_device(job.cfg.system.device)
     if job.cfg.system.threads > 0:
@@ -238,3 +257,11 @@ def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamS
     fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
     progress(ProgressEvent(stage=job.mode.value, done=loop.next_frame, total=len(seq),
                            loss=loss, fps=fps, ate_m=ate, lost=system.counters.lost))
+
+
+def run_config(run_dir: Path, overrides: list[str]) -> SlamConfig:
+    """The resolved config recorded in a run folder, with `--set` overrides applied."""
+    from slamcore.config import apply_overrides, validate
+
+    cfg = RunFolder(run_dir).read_manifest().slam_config()
+    return validate(apply_overrides(cfg, overrides))
