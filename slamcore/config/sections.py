@@ -6,6 +6,7 @@ This module must not import torch.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 
@@ -51,6 +52,8 @@ class FieldConfig:
     encoding: EncodingConfig = field(default_factory=EncodingConfig)
     decoder: DecoderConfig = field(default_factory=DecoderConfig)
     truncation: float = 0.10
+    #: Run the two MLPs under bfloat16 autocast (encodings and outputs stay float32).
+    mlp_bf16: bool = False
 
 
 @dataclass(frozen=True)
@@ -188,12 +191,12 @@ class SlamConfig:
     """The whole resolved configuration, recorded in every run's manifest."""
 
     preset: str = "replica"
-    field: FieldConfig = field(default_factory=FieldConfig)
-    render: RenderConfig = field(default_factory=RenderConfig)
-    losses: LossConfig = field(default_factory=LossConfig)
-    tracking: TrackingConfig = field(default_factory=TrackingConfig)
-    mapping: MappingConfig = field(default_factory=MappingConfig)
-    mesh: MeshConfig = field(default_factory=MeshConfig)
-    eval: EvalConfig = field(default_factory=EvalConfig)
-    realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
-    system: SystemConfig = field(default_factory=SystemConfig)
+    field: FieldConfig = dataclasses.field(default_factory=FieldConfig)
+    render: RenderConfig = dataclasses.field(default_factory=RenderConfig)
+    losses: LossConfig = dataclasses.field(default_factory=LossConfig)
+    tracking: TrackingConfig = dataclasses.field(default_factory=TrackingConfig)
+    mapping: MappingConfig = dataclasses.field(default_factory=MappingConfig)
+    mesh: MeshConfig = dataclasses.field(default_factory=MeshConfig)
+    eval: EvalConfig = dataclasses.field(default_factory=EvalConfig)
+    realtime: RealtimeConfig = dataclasses.field(default_factory=RealtimeConfig)
+    system: SystemConfig = dataclasses.field(default_factory=SystemConfig)
