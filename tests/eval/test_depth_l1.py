@@ -1,0 +1,68 @@
+"""Depth L1 over virtual views rendered by ray casting."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from eval_meshes import box, grid_plane, moved
+
+from slamcore.errors import EvaluationError
+from slamcore.eval.depth import depth_l1, look_at, view_intrinsics, virtual_views
+from slamcore.mesh.cull import project
+
+ROOM = box(lo=(-2.0, -1.5, 0.0), hi=(2.0, 1.5, 2.5))
+
+
+def test_look_at_points_the_optical_axis_at_the_target() -> None:
+    rng = np.random.default_rng(0)
+    origins, targets = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    targets[0] = origins[0] + [0.0, 0.0, -2.0]  # straight down: the degenerate up vector
+    poses = look_at(origins, targets)
+    rot = poses[:, :3, :3]
+    np.testing.assert_allclose(rot @ rot.transpose(0, 2, 1), np.tile(np.eye(3), (50, 1, 1)),
+                               atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(rot), 1.0)
+    intr = view_intrinsics(101, 80.0)
+    for pose, target in zip(poses, targets):
+        u, v, z = project(target[None], pose, intr)
+        assert u[0] == pytest.approx(50.0) and v[0] == pytest.approx(50.0) and z[0] > 0
+
+
+def test_virtual_views_lie_inside_the_bounds() -> None:
+    poses = virtual_views(ROOM, 200, np.random.default_rng(1))
+    lo, hi = ROOM.bounds()
+    assert np.all((poses[:, :3, 3] >= lo) & (poses[:, :3, 3] <= hi))
+
+
+def test_a_mesh_against_itself_gives_zero() -> None:
+    r = depth_l1(ROOM, ROOM, n_views=12, size=48, focal=30.0, seed=2)
+    assert r.depth_l1_m == 0.0
+    assert r.n_views == 12 and r.rec_missing_fraction == 0.0
+
+
+def test_a_floor_raised_one_cm_seen_from_straight_above_gives_one_cm() -> None:
+    gt = grid_plane(20.0, n=5)
+    rec = moved(gt, (0.0, 0.0, 0.01))
+    origins = np.array([[0.0, 0.0, 1.0], [0.5, -0.3, 2.0]])
+    views = look_at(origins, origins - [0.0, 0.0, 1.0])
+    r = depth_l1(rec, gt, n_views=2, size=32, focal=20.0, views=views)
+    assert r.depth_l1_m == pytest.approx(0.01, abs=1e-5)
+    assert r.n_views == 2
+
+
+def test_views_with_too_little_ground_truth_are_skipped() -> None:
+    gt = grid_plane(20.0, n=5)
+    origins = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    views = look_at(origins, origins + [[0.0, 0.0, -1.0], [1.0, 0.0, 1.0]])  # down, up
+    r = depth_l1(gt, gt, n_views=2, size=32, focal=20.0, views=views, min_valid_fraction=0.2)
+    assert r.n_views == 1 and r.n_drawn == 2
+    with pytest.raises(EvaluationError, match="none of 2 virtual views"):
+        depth_l1(gt, gt, n_views=2, size=32, focal=20.0, views=views, min_valid_fraction=1.01)
+
+
+def test_random_views_are_reproducible_and_see_a_shift() -> None:
+    shifted = moved(ROOM, (0.02, 0.0, 0.0))
+    a = depth_l1(shifted, ROOM, n_views=10, size=32, focal=20.0, seed=4)
+    b = depth_l1(shifted, ROOM, n_views=10, size=32, focal=20.0, seed=4)
+    assert a == b
+    assert 0.0 < a.depth_l1_m < 0.1
