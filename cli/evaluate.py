@@ -1,13 +1,89 @@
-"""`slam evaluate` (placeholder until its issue lands)."""
+"""`slam eval RUN | MESH.ply --gt GT.ply [--traj EST.tum --gt-traj GT.tum] [-o METRICS.json]`
+and `slam eval --compare RUN1 RUN2 ...`."""
 
 from __future__ import annotations
 
-import typer
+import dataclasses
+from pathlib import Path
+from typing import Optional
 
-from cli.common import not_yet
+import typer
+from rich.markdown import Markdown
+
+from cli.common import out, print_written, user_errors
+from slamcore.config import EvalConfig
+from slamcore.errors import EvaluationError
+from slamcore.workflows.evaluate import (
+    compare_runs,
+    evaluate_files,
+    evaluate_run,
+    read_sequence_info,
+    run_cameras,
+)
+
+DEFAULT_OUT = Path("slam-out")
+
+
+def _config(cull: Optional[str], points: Optional[int], views: Optional[int],
+            seed: Optional[int], icp: bool) -> EvalConfig:
+    cfg = EvalConfig()
+    changes = {"cull": cull, "n_points": points, "n_views": views, "seed": seed,
+               "icp": icp or None}
+    return dataclasses.replace(cfg, **{k: v for k, v in changes.items() if v is not None})
+
+
+def _files(target: Optional[Path], gt: Optional[Path], traj: Optional[Path],
+           gt_traj: Optional[Path], output: Optional[Path], sequence: Optional[Path],
+           cfg: EvalConfig):  # type: ignore[no-untyped-def]
+    if target is not None and target.suffix.lower() != ".ply":
+        raise EvaluationError(f"{target} is neither a run folder nor a .ply mesh")
+    stem = target.stem if target is not None else Path(traj or "trajectory").stem
+    metrics = output or DEFAULT_OUT / f"{stem}-eval" / "metrics.json"
+    cameras = None
+    if sequence is not None and target is not None:
+        info = read_sequence_info(sequence)
+        gt_traj = gt_traj or info.gt_traj
+        cameras = run_cameras(info, traj, cfg)
+    return evaluate_files(target, gt, traj, gt_traj, cfg, metrics.parent, cameras=cameras,
+                          metrics_path=metrics, label=stem)
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("eval", help="Not yet available.")
-    def _cmd() -> None:
-        not_yet("eval")
+    @app.command("eval", help="Evaluate a run folder, or a mesh and/or trajectory against "
+                              "ground truth; --compare tabulates several runs.")
+    @user_errors
+    def _cmd(
+        targets: Optional[list[Path]] = typer.Argument(
+            None, help="RUN folder or MESH.ply; with --compare, several RUN folders."),
+        gt: Optional[Path] = typer.Option(None, "--gt", help="Ground-truth mesh (PLY)."),
+        traj: Optional[Path] = typer.Option(None, "--traj", help="Estimated trajectory (TUM)."),
+        gt_traj: Optional[Path] = typer.Option(None, "--gt-traj", help="Ground truth (TUM)."),
+        output: Optional[Path] = typer.Option(
+            None, "-o", "--output", help="metrics.json path (with --compare: a folder)."),
+        compare: bool = typer.Option(False, "--compare", help="Compare the given runs."),
+        sequence: Optional[Path] = typer.Option(
+            None, "--sequence", help="Prepared sequence whose cameras cull the meshes."),
+        cull: Optional[str] = typer.Option(None, "--cull", help="none | frustum | occlusion."),
+        points: Optional[int] = typer.Option(None, "--points", help="Points per mesh."),
+        views: Optional[int] = typer.Option(None, "--views", help="Depth L1 views (0: skip)."),
+        seed: Optional[int] = typer.Option(None, "--seed", help="Sampling seed."),
+        icp: bool = typer.Option(False, "--icp", help="ICP pre-alignment of the mesh."),
+    ) -> None:
+        cfg = _config(cull, points, views, seed, icp)
+        paths = list(targets or [])
+        if compare:
+            if len(paths) < 1:
+                raise EvaluationError("--compare needs run folders: slam eval --compare RUN1 RUN2")
+            result = compare_runs(paths, output or DEFAULT_OUT / "compare", cfg)
+            out.print(Markdown(result.table))
+            print_written(list(result.written))
+            return
+        if len(paths) > 1:
+            raise EvaluationError("give one RUN or MESH.ply (several runs need --compare)")
+        target = paths[0] if paths else None
+        if target is not None and target.is_dir():
+            report = evaluate_run(target, cfg, metrics_path=output)
+        else:
+            report = _files(target, gt, traj, gt_traj, output, sequence, cfg)
+        out.print(Markdown(report.table))
+        print_written(list(report.written))

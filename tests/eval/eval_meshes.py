@@ -36,3 +36,15 @@ def moved(mesh: TriangleMesh, offset: tuple[float, float, float]) -> TriangleMes
 
 def scaled(mesh: TriangleMesh, factor: float) -> TriangleMesh:
     return TriangleMesh(vertices=mesh.vertices * factor, faces=mesh.faces, colors=mesh.colors)
+
+
+def room(extents: tuple[float, float, float] = (4.0, 3.0, 2.5), subdivisions: int = 3
+         ) -> TriangleMesh:
+    """A closed box room with floor at z = 0, centred on the z axis, finely triangulated."""
+    import trimesh
+
+    m = trimesh.creation.box(extents=extents)
+    for _ in range(subdivisions):
+        m = m.subdivide()
+    verts = np.asarray(m.vertices, dtype=np.float64) + [0.0, 0.0, extents[2] / 2]
+    return TriangleMesh(vertices=verts, faces=np.asarray(m.faces, dtype=np.int64))

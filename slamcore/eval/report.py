@@ -1,0 +1,194 @@
+"""The evaluation report: `Metrics` -> metrics.json (headline keys + nested detail) and
+markdown tables for one run or a comparison of runs (like the thesis' Table 6.1).
+
+Convention: metrics.json holds metres, seconds and percent (completion ratio); the tables
+show centimetres as in Co-SLAM's papers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from slamcore.errors import FormatError
+from slamcore.eval.depth import DepthResult
+from slamcore.eval.reconstruction import ReconstructionResult
+from slamcore.eval.timing import TimingResult
+from slamcore.eval.trajectory import AteResult, ErrorStats, RpeResult
+from slamcore.utils.atomic import atomic_write_text
+
+#: (key, column title, factor from the stored unit to the shown one, lower is better)
+COLUMNS: tuple[tuple[str, str, float, bool], ...] = (
+    ("accuracy_m", "Acc. [cm]", 100.0, True),
+    ("completion_m", "Comp. [cm]", 100.0, True),
+    ("completion_ratio", "Comp. ratio [%]", 1.0, False),
+    ("depth_l1_m", "Depth L1 [cm]", 100.0, True),
+    ("ate_rmse_m", "ATE RMSE [cm]", 100.0, True),
+    ("duration_s", "Duration [s]", 1.0, True),
+    ("fps", "FPS", 1.0, False),
+)
+
+
+@dataclass(frozen=True)
+class Headline:
+    """The flat metrics.json keys (DESIGN.md section 1b); None where not computable."""
+
+    ate_rmse_m: float | None = None
+    accuracy_m: float | None = None
+    completion_m: float | None = None
+    completion_ratio: float | None = None
+    depth_l1_m: float | None = None
+    fps: float | None = None
+    duration_s: float | None = None
+
+    def present(self) -> dict[str, float]:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    @staticmethod
+    def from_json(data: dict[str, Any]) -> Headline:
+        keys = {f.name for f in dataclasses.fields(Headline)}
+        return Headline(**{k: float(v) for k, v in data.items() if k in keys and v is not None})
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Everything one evaluation measured."""
+
+    label: str = ""
+    ate: AteResult | None = None
+    rpe_frames: RpeResult | None = None
+    rpe_metres: RpeResult | None = None
+    reconstruction: ReconstructionResult | None = None
+    depth: DepthResult | None = None
+    timing: TimingResult | None = None
+
+    def headline(self) -> Headline:
+        rec, t = self.reconstruction, self.timing
+        return Headline(
+            ate_rmse_m=self.ate.rmse if self.ate else None,
+            accuracy_m=rec.accuracy_m if rec else None,
+            completion_m=rec.completion_m if rec else None,
+            completion_ratio=rec.completion_ratio if rec else None,
+            depth_l1_m=self.depth.depth_l1_m if self.depth else None,
+            fps=t.fps if t else None, duration_s=t.duration_s if t else None,
+        )
+
+
+def _ate_detail(ate: AteResult) -> dict[str, Any]:
+    return {"stats_m": dataclasses.asdict(ate.stats), "with_scale": ate.with_scale,
+            "alignment": ate.alignment.matrix().tolist(), "scale": ate.alignment.scale}
+
+
+def _rpe_detail(rpe: RpeResult) -> dict[str, Any]:
+    return {"delta": rpe.delta, "unit": rpe.unit,
+            "translation_m": dataclasses.asdict(rpe.translation),
+            "rotation_deg": dataclasses.asdict(rpe.rotation_deg)}
+
+
+def metrics_dict(m: Metrics) -> dict[str, Any]:
+    """The JSON content: headline keys at the top, then `label` and `detail`."""
+    detail: dict[str, Any] = {}
+    if m.ate:
+        detail["ate"] = _ate_detail(m.ate)
+    for name, rpe in (("rpe_frames", m.rpe_frames), ("rpe_metres", m.rpe_metres)):
+        if rpe:
+            detail[name] = _rpe_detail(rpe)
+    for name, part in (("reconstruction", m.reconstruction), ("depth", m.depth)):
+        if part:
+            detail[name] = dataclasses.asdict(part)
+    if m.timing:
+        detail["timing"] = {**dataclasses.asdict(m.timing), "fps": m.timing.fps}
+    return {**m.headline().present(), "label": m.label, "detail": detail}
+
+
+def write_metrics(path: Path, m: Metrics) -> Path:
+    return atomic_write_text(Path(path), json.dumps(metrics_dict(m), indent=2) + "\n")
+
+
+def read_headline(path: Path) -> Headline:
+    """The headline keys of a metrics.json; raises `FormatError` naming the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise FormatError(f"metrics file {path} does not exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise FormatError(f"metrics file {path} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise FormatError(f"metrics file {path} must hold a JSON object")
+    try:
+        return Headline.from_json(data)
+    except (TypeError, ValueError) as exc:
+        raise FormatError(f"metrics file {path}: a metric is not a number ({exc})") from None
+
+
+def _cell(value: float | None, factor: float) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value * factor:.3f}"
+
+
+def markdown_table(labels: list[str], rows: list[Headline]) -> str:
+    """One row per run, one column per metric present in any run (best value in bold)."""
+    cols = [c for c in COLUMNS if any(getattr(r, c[0]) is not None for r in rows)]
+    head = "| run | " + " | ".join(c[1] for c in cols) + " |"
+    sep = "|---|" + "---:|" * len(cols)
+    best = {key: _best([getattr(r, key) for r in rows], lower) for key, _, _, lower in cols}
+    lines = [head, sep]
+    for label, row in zip(labels, rows):
+        cells = []
+        for key, _, factor, _ in cols:
+            text = _cell(getattr(row, key), factor)
+            bold = len(rows) > 1 and getattr(row, key) is not None and getattr(row, key) == best[key]
+            cells.append(f"**{text}**" if bold else text)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _best(values: list[float | None], lower: bool) -> float | None:
+    real = [v for v in values if v is not None and math.isfinite(v)]
+    if not real:
+        return None
+    return min(real) if lower else max(real)
+
+
+def detail_table(m: Metrics) -> str:
+    """A two-column markdown table of one run's metrics, with the protocol used."""
+    lines = ["| metric | value |", "|---|---:|"]
+    h = m.headline()
+    for key, title, factor, _ in COLUMNS:
+        if getattr(h, key) is not None:
+            lines.append(f"| {title} | {_cell(getattr(h, key), factor)} |")
+    lines += _extra_rows(m)
+    return "\n".join(lines) + "\n"
+
+
+def _stats_row(title: str, s: ErrorStats, factor: float) -> str:
+    return (f"| {title} | {s.mean * factor:.3f} mean / {s.median * factor:.3f} median / "
+            f"{s.max * factor:.3f} max |")
+
+
+def _extra_rows(m: Metrics) -> list[str]:
+    rows = []
+    if m.ate:
+        rows.append(_stats_row("ATE [cm]", m.ate.stats, 100.0))
+        rows.append(f"| matched poses | {m.ate.stats.count} |")
+    for rpe in (m.rpe_frames, m.rpe_metres):
+        if rpe:
+            unit = "frame" if rpe.unit == "frames" else "m"
+            rows.append(_stats_row(f"RPE trans. [cm] per {rpe.delta:g} {unit}",
+                                   rpe.translation, 100.0))
+            rows.append(_stats_row(f"RPE rot. [deg] per {rpe.delta:g} {unit}",
+                                   rpe.rotation_deg, 1.0))
+    if r := m.reconstruction:
+        rows.append(f"| F-score [%] @ {100 * r.fscore_threshold_m:g} cm | {r.fscore:.2f} |")
+        rows.append(f"| culling | {r.cull} ({r.cull_cameras} cameras) |")
+        rows.append(f"| ICP pre-alignment | {'yes' if r.icp_transform else 'no'} |")
+    if d := m.depth:
+        rows.append(f"| depth L1 views | {d.n_views} of {d.n_drawn} drawn |")
+    if t := m.timing:
+        rows.append(f"| device | {t.device} |")
+    return rows

@@ -1,0 +1,278 @@
+"""`slam eval`: evaluate a run folder, or meshes and trajectories given as files, and compare
+runs. Writes metrics.json and the plots beside it.
+
+Run folder (owned by the run workflow): manifest.json (key "sequence": the prepared sequence
+folder), poses.tum, mesh.ply, timing.json. Prepared sequence: sequence.json (width, height,
+fx, fy, cx, cy), groundtruth.tum, gt_mesh.ply.
+
+Convention: poses c2w in metres; see slamcore.eval for the metric definitions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slamcore.config import EvalConfig
+from slamcore.errors import ConfigError, DataError, EvaluationError, RunFolderError
+from slamcore.eval.compare import Comparison, compare
+from slamcore.eval.depth import depth_l1
+from slamcore.eval.inputs import check_mesh, check_same_units
+from slamcore.eval.plots import plot_error_over_time, plot_trajectory, write_error_mesh
+from slamcore.eval.reconstruction import distance_to_mesh, reconstruction_metrics
+from slamcore.eval.report import Metrics, detail_table, read_headline, write_metrics
+from slamcore.eval.timing import read_timing
+from slamcore.eval.trajectory import ate, matched_poses, rpe
+from slamcore.formats.ply import read_ply
+from slamcore.formats.trajectory import Trajectory, read_tum
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.mesh.cull import CULL_MODES, cull_mesh, subsample_cameras
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CullCameras:
+    """Cameras to cull the meshes to. Shape: poses (N, 4, 4) c2w; depth_maps (N, H, W)."""
+
+    poses: NDArray[np.float64]
+    intrinsics: Intrinsics
+    depth_maps: NDArray[np.float32] | None = None
+
+
+@dataclass(frozen=True)
+class EvalReport:
+    metrics: Metrics
+    metrics_path: Path
+    written: tuple[Path, ...]
+    table: str
+
+
+@dataclass(frozen=True)
+class SequenceInfo:
+    """What evaluation needs from a prepared sequence folder (each part optional)."""
+
+    intrinsics: Intrinsics | None
+    gt_traj: Path | None
+    gt_mesh: Path | None
+
+
+def _read_json(path: Path, what: str, error: type[Exception]) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{what} {path} does not exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{what} {path} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise error(f"{what} {path} must hold a JSON object")
+    return data
+
+
+def read_sequence_info(folder: Path) -> SequenceInfo:
+    """Intrinsics and ground-truth files of a prepared sequence folder."""
+    folder = Path(folder)
+    meta = _read_json(folder / "sequence.json", "sequence description", DataError)
+    try:
+        intr = Intrinsics(width=int(meta["width"]), height=int(meta["height"]),
+                          fx=float(meta["fx"]), fy=float(meta["fy"]),
+                          cx=float(meta["cx"]), cy=float(meta["cy"]))
+    except KeyError as exc:
+        raise DataError(f"{folder / 'sequence.json'} lacks the key {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise DataError(f"{folder / 'sequence.json'}: bad intrinsics ({exc})") from None
+    traj, mesh = folder / "groundtruth.tum", folder / "gt_mesh.ply"
+    return SequenceInfo(intr, traj if traj.exists() else None, mesh if mesh.exists() else None)
+
+
+def _check_config(cfg: EvalConfig) -> None:
+    if cfg.cull not in CULL_MODES:
+        raise ConfigError(f"config key 'eval.cull': unknown culling '{cfg.cull}' "
+                          f"(valid: {', '.join(CULL_MODES)})")
+    for key in ("n_points", "view_size"):
+        if getattr(cfg, key) <= 0:
+            raise ConfigError(f"config key 'eval.{key}' must be positive, got "
+                              f"{getattr(cfg, key)}")
+    if cfg.n_views < 0 or cfg.completion_threshold <= 0 or cfg.view_focal <= 0:
+        raise ConfigError("config keys 'eval.n_views' (>= 0), 'eval.completion_threshold' and "
+                          "'eval.view_focal' (> 0) are out of range")
+
+
+@dataclass
+class _Parts:
+    """What an evaluation has gathered so far (mutable while it runs)."""
+
+    metrics: Metrics
+    written: list[Path]
+
+
+def _trajectory_part(parts: _Parts, traj_path: Path, gt_traj_path: Path, cfg: EvalConfig,
+                     out_dir: Path) -> Trajectory:
+    est, gt = read_tum(traj_path), read_tum(gt_traj_path)
+    names = (str(gt_traj_path), str(traj_path))
+    result = ate(gt, est, cfg.max_time_diff, cfg.align_scale, names=names)
+    by_frames = rpe(gt, est, cfg.rpe_delta_frames, "frames", cfg.max_time_diff,
+                    cfg.align_scale, names=names)
+    by_metres = None
+    if cfg.rpe_delta_m > 0:
+        try:
+            by_metres = rpe(gt, est, cfg.rpe_delta_m, "m", cfg.max_time_diff, cfg.align_scale,
+                            names=names)
+        except EvaluationError as exc:
+            log.info("no RPE per %g m: %s", cfg.rpe_delta_m, exc)
+    parts.metrics = dataclasses.replace(parts.metrics, ate=result, rpe_frames=by_frames,
+                                        rpe_metres=by_metres)
+    parts.written += [plot_trajectory(result, out_dir / "trajectory_topdown.png"),
+                      plot_error_over_time(result, out_dir / "trajectory_error.png")]
+    return gt
+
+
+def _cull(mesh: TriangleMesh, name: str, cameras: CullCameras | None, cfg: EvalConfig
+          ) -> TriangleMesh:
+    if cfg.cull == "none" or cameras is None:
+        return mesh
+    culled = cull_mesh(mesh, cameras.poses, cameras.intrinsics, cfg.cull, cameras.depth_maps,
+                       cfg.cull_max_depth, cfg.cull_tolerance, cfg.cull_max_cameras)
+    if culled.is_empty:
+        raise EvaluationError(f"mesh {name}: no face is inside the camera views after "
+                              f"{cfg.cull} culling (wrong poses or frame?)")
+    return culled
+
+
+def _load_meshes(mesh_path: Path, gt_mesh_path: Path, cfg: EvalConfig
+                 ) -> tuple[TriangleMesh, TriangleMesh]:
+    rec = check_mesh(read_ply(mesh_path), str(mesh_path))
+    gt = check_mesh(read_ply(gt_mesh_path), str(gt_mesh_path))
+    check_same_units(rec, gt, (str(mesh_path), str(gt_mesh_path)), cfg.max_scale_ratio)
+    return rec, gt
+
+
+def _mesh_part(parts: _Parts, mesh_path: Path, gt_mesh_path: Path, cfg: EvalConfig,
+               out_dir: Path, cameras: CullCameras | None) -> None:
+    rec, gt = _load_meshes(mesh_path, gt_mesh_path, cfg)
+    mode = cfg.cull if cameras is not None else "none"
+    if cameras is None and cfg.cull != "none":
+        log.warning("no cameras known: meshes evaluated without %s culling", cfg.cull)
+    rec, gt = _cull(rec, str(mesh_path), cameras, cfg), _cull(gt, str(gt_mesh_path), cameras, cfg)
+    n_cams = 0 if mode == "none" else len(subsample_cameras(len(cameras.poses),  # type: ignore
+                                                            cfg.cull_max_cameras))
+    recon = reconstruction_metrics(
+        rec, gt, cfg.n_points, cfg.completion_threshold, cfg.fscore_threshold, cfg.seed,
+        cfg.icp_threshold if cfg.icp else None, cull=mode, cull_cameras=n_cams)
+    depth = None
+    if cfg.n_views > 0:
+        try:
+            depth = depth_l1(rec, gt, cfg.n_views, cfg.view_size, cfg.view_focal, cfg.seed,
+                             cfg.min_valid_fraction)
+        except EvaluationError as exc:
+            log.warning("%s", exc)
+    parts.metrics = dataclasses.replace(parts.metrics, reconstruction=recon, depth=depth)
+    if recon.icp_transform is not None:
+        t = np.asarray(recon.icp_transform)
+        rec = dataclasses.replace(rec, vertices=rec.vertices @ t[:3, :3].T + t[:3, 3])
+    errors = distance_to_mesh(rec.vertices, gt)
+    parts.written += list(write_error_mesh(rec, errors, cfg.completion_threshold,
+                                           out_dir / "mesh_error.ply", out_dir / "mesh_error.png"))
+
+
+def evaluate_files(mesh_path: Path | None, gt_mesh_path: Path | None, traj_path: Path | None,
+                   gt_traj_path: Path | None, cfg: EvalConfig, out_dir: Path,
+                   cameras: CullCameras | None = None, timing_path: Path | None = None,
+                   metrics_path: Path | None = None, label: str = "") -> EvalReport:
+    """Evaluate what is given (meshes and/or trajectories, timing log); write metrics.json
+    (or `metrics_path`) and the plots into `out_dir`."""
+    _check_config(cfg)
+    if (mesh_path is None) != (gt_mesh_path is None):
+        raise EvaluationError("a reconstructed mesh and a ground-truth mesh (--gt) go together")
+    if (traj_path is None) != (gt_traj_path is None):
+        raise EvaluationError("an estimated trajectory and a ground-truth one (--gt-traj) go "
+                              "together")
+    if mesh_path is None and traj_path is None:
+        raise EvaluationError("nothing to evaluate: give meshes (MESH.ply --gt GT.ply) and/or "
+                              "trajectories (--traj EST.tum --gt-traj GT.tum)")
+    out_dir = Path(out_dir)
+    parts = _Parts(metrics=Metrics(label=label), written=[])
+    if traj_path is not None and gt_traj_path is not None:
+        _trajectory_part(parts, Path(traj_path), Path(gt_traj_path), cfg, out_dir)
+    if mesh_path is not None and gt_mesh_path is not None:
+        _mesh_part(parts, Path(mesh_path), Path(gt_mesh_path), cfg, out_dir, cameras)
+    if timing_path is not None and Path(timing_path).exists():
+        parts.metrics = dataclasses.replace(parts.metrics, timing=read_timing(Path(timing_path)))
+    path = write_metrics(metrics_path or out_dir / "metrics.json", parts.metrics)
+    return EvalReport(metrics=parts.metrics, metrics_path=path,
+                      written=(path, *parts.written), table=detail_table(parts.metrics))
+
+
+def _sequence_of(run_dir: Path) -> Path:
+    manifest = _read_json(run_dir / "manifest.json", "run manifest", RunFolderError)
+    seq = manifest.get("sequence")
+    if isinstance(seq, dict):  # tolerate {"path": ...}
+        seq = seq.get("path")
+    if not isinstance(seq, str):
+        raise RunFolderError(f"{run_dir / 'manifest.json'} lacks the key 'sequence'")
+    path = Path(seq)
+    if not path.is_absolute() and not path.exists() and (run_dir / path).exists():
+        path = run_dir / path
+    if not path.is_dir():
+        raise RunFolderError(f"the sequence {path} named in {run_dir / 'manifest.json'} "
+                             "does not exist")
+    return path
+
+
+def run_cameras(seq: SequenceInfo, est_path: Path | None, cfg: EvalConfig
+                ) -> CullCameras | None:
+    """Cameras for culling: ground-truth poses at the estimate's timestamps when both exist,
+    else whichever trajectory there is."""
+    if seq.intrinsics is None:
+        return None
+    est = read_tum(est_path) if est_path is not None else None
+    gt = read_tum(seq.gt_traj) if seq.gt_traj is not None else None
+    if gt is not None and est is not None:
+        poses = matched_poses(gt, est, cfg.max_time_diff, (str(seq.gt_traj), str(est_path)))[1]
+    elif est is not None or gt is not None:
+        poses = (est if est is not None else gt).poses  # type: ignore[union-attr]
+    else:
+        return None
+    return CullCameras(poses=poses, intrinsics=seq.intrinsics)
+
+
+def evaluate_run(run_dir: Path, cfg: EvalConfig, metrics_path: Path | None = None
+                 ) -> EvalReport:
+    """Evaluate a run folder against its sequence's ground truth; writes into the run."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunFolderError(f"run folder {run_dir} does not exist")
+    seq = read_sequence_info(_sequence_of(run_dir))
+    est = run_dir / "poses.tum" if (run_dir / "poses.tum").exists() else None
+    mesh = run_dir / "mesh.ply" if (run_dir / "mesh.ply").exists() else None
+    if est is None and mesh is None:
+        raise RunFolderError(f"run folder {run_dir} holds neither poses.tum nor mesh.ply")
+    if (est is None or seq.gt_traj is None) and (mesh is None or seq.gt_mesh is None):
+        raise EvaluationError(f"run {run_dir}: its sequence has no ground truth for what the "
+                              "run produced (groundtruth.tum / gt_mesh.ply)")
+    use_traj = est is not None and seq.gt_traj is not None
+    use_mesh = mesh is not None and seq.gt_mesh is not None
+    return evaluate_files(
+        mesh if use_mesh else None, seq.gt_mesh if use_mesh else None,
+        est if use_traj else None, seq.gt_traj if use_traj else None, cfg, run_dir,
+        cameras=run_cameras(seq, est, cfg) if use_mesh else None,
+        timing_path=run_dir / "timing.json", metrics_path=metrics_path, label=run_dir.name)
+
+
+def compare_runs(run_dirs: list[Path], out: Path, cfg: EvalConfig) -> Comparison:
+    """Table and charts across runs; a run without metrics.json is evaluated first."""
+    labels, rows = [], []
+    for run in map(Path, run_dirs):
+        if not (run / "metrics.json").exists():
+            evaluate_run(run, cfg)
+        labels.append(run.name if run.name not in labels else str(run))
+        rows.append(read_headline(run / "metrics.json"))
+    return compare(labels, rows, Path(out))
