@@ -96,8 +96,8 @@ def sdf_losses(t: Tensor, sdf: Tensor, target_depth: Tensor, truncation: float,
     m = band_masks(t, target_depth, truncation, valid)
     n = sdf.numel()
     d = target_depth[:, None]
-    band_err = torch.where(m.band, t + sdf - d, 0.0).square().sum() / n
-    front_err = torch.where(m.front, sdf / truncation - 1.0, 0.0).square().sum() / n
+    band_err = ((t + sdf - d) * m.band).square().sum() / n
+    front_err = ((sdf / truncation - 1.0) * m.front).square().sum() / n
     return band_err * m.sdf_weight, front_err * m.fs_weight
 
 

@@ -44,6 +44,8 @@ def first_surface_mask(sdf: Tensor, t: Tensor, truncation: float) -> Tensor:
     truncation). Rays with no + to - change keep every sample.
     Shape: sdf, t (R, S) -> bool (R, S).
     """
+    if sdf.shape[1] < 2:
+        return torch.ones_like(sdf, dtype=torch.bool)
     with torch.no_grad():
         pos = sdf > 0
         cross = pos[:, :-1] & ~pos[:, 1:]  # (R, S-1): crossing between i and i+1

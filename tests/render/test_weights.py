@@ -39,6 +39,7 @@ def test_mask_keeps_the_first_sample_behind_a_sparse_crossing_and_all_without_on
     mask = first_surface_mask(sdf, t, TR)
     assert mask[0].tolist() == [True, True, True, False]  # crossing at 0.8, 1.0 kept though > 0.9
     assert mask[1].all()
+    assert first_surface_mask(sdf[:, :1], t[:, :1], TR).all()  # a single sample: nothing to cut
 
 
 def test_weights_sum_to_one_on_a_hit_and_at_most_one_otherwise() -> None:
