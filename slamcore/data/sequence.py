@@ -108,7 +108,7 @@ def write_sequence(out_dir: Path, meta: SequenceMeta, frames: Iterable[Frame],
         if gt_mesh is not None:
             write_ply(tmp / MESH_FILE, gt_mesh)
         write_meta(tmp / META_FILE, final)
-    log.info("wrote %d frames to %s", len(stamps), out_dir)
+    log.debug("wrote %d frames to %s", len(stamps), out_dir)
     return out_dir
 
 

@@ -20,7 +20,7 @@ log = logging.getLogger(__name__)
 
 #: The largest value a 16-bit depth PNG can hold.
 DEPTH_MAX_UNITS = 65535
-_PNG_COMPRESSION = 3
+_PNG_COMPRESSION = 1  # zlib level: 2-3x faster than 3 for ~3% larger files
 
 
 def _decode(path: Path) -> NDArray:
@@ -99,13 +99,19 @@ def read_depth_units(path: Path) -> NDArray[np.uint16]:
     return image.reshape(image.shape[0], image.shape[1])
 
 
-def read_depth(path: Path, depth_scale: float) -> NDArray[np.float32]:
+def read_depth(path: Path, depth_scale: float,
+               invalid_units: int | None = None) -> NDArray[np.float32]:
     """Read a 16-bit depth PNG as metres. Shape: (H, W) float32.
 
-    Convention: metres = units / depth_scale; unit 0 stays 0 (invalid)."""
+    Convention: metres = units / depth_scale; unit 0 (and `invalid_units`, for example
+    7-Scenes' 65535) read as 0 = invalid."""
     if not depth_scale > 0:
         raise FormatError(f"depth scale for {path} must be positive, got {depth_scale}")
-    return (read_depth_units(path).astype(np.float32) / np.float32(depth_scale)).astype(np.float32)
+    units = read_depth_units(path)
+    depth = (units.astype(np.float32) / np.float32(depth_scale)).astype(np.float32)
+    if invalid_units is not None:
+        depth[units == invalid_units] = 0.0
+    return depth
 
 
 def depth_to_units(depth: NDArray, depth_scale: float) -> NDArray[np.uint16]:
