@@ -1,13 +1,147 @@
-"""`slam prepare` (placeholder until its issue lands)."""
+"""`slam prepare SOURCE`: convert a raw dataset (or the synthetic world) into a sequence."""
 
 from __future__ import annotations
 
-import typer
+import enum
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
-from cli.common import not_yet
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from cli.common import console, out, print_written, user_errors
+from slamcore.errors import ConfigError
+from slamcore.workflows.prepare import (
+    KINDS,
+    PrepareOptions,
+    PrepareResult,
+    parse_bounds,
+    parse_crop,
+    parse_frame_range,
+    parse_size,
+    prepare,
+)
+from slamcore.workflows.progress import ProgressEvent
+
+Kind = enum.Enum("Kind", {k: k for k in KINDS}, type=str)  # type: ignore[misc]
+
+
+class Denoise(str, enum.Enum):
+    none = "none"
+    bilateral = "bilateral"
+    median = "median"
+
+
+class TumCamera(str, enum.Enum):
+    fr1 = "fr1"
+    fr2 = "fr2"
+    fr3 = "fr3"
+
+
+def _checked(parse: Callable[[str], Any]) -> Callable[[str | None], str | None]:
+    """A Typer callback: a malformed value is a usage error (exit 2)."""
+
+    def callback(value: str | None) -> str | None:
+        if value is not None:
+            try:
+                parse(value)
+            except ConfigError as exc:
+                raise typer.BadParameter(str(exc)) from None
+        return value
+
+    return callback
+
+
+class _Bar:
+    """Rich progress bar fed by the workflow's progress events."""
+
+    def __init__(self, progress: Progress) -> None:
+        self.progress, self.tasks = progress, {}
+
+    def __call__(self, event: ProgressEvent) -> None:
+        if event.stage not in self.tasks:
+            label = "reading sample" if event.stage == "sample" else "writing frames"
+            self.tasks[event.stage] = self.progress.add_task(label, total=event.total or None)
+        self.progress.update(self.tasks[event.stage], completed=event.done)
+
+
+def _summary(result: PrepareResult) -> None:
+    m = result.meta
+    k = m.intrinsics
+    lo, hi = m.bounds
+    fmt = lambda v: "[" + ", ".join(f"{x:.2f}" for x in v) + "]"  # noqa: E731
+    out.print(f"sequence {result.sequence_dir}: {m.source_format}, {m.n_frames} frames, "
+              f"{k.width}x{k.height}", highlight=False, soft_wrap=True)
+    out.print(f"intrinsics fx={k.fx:.2f} fy={k.fy:.2f} cx={k.cx:.2f} cy={k.cy:.2f}, "
+              f"depth scale {m.depth_scale:g}", highlight=False)
+    out.print(f"bounds {fmt(lo)} .. {fmt(hi)} m ({m.preprocessing.bounds_source})",
+              highlight=False)
+    gt = f"yes ({m.n_gt_valid}/{m.n_frames} frames)" if m.has_gt else "no"
+    out.print(f"ground truth poses: {gt}; mesh: {'yes' if m.has_gt_mesh else 'no'}",
+              highlight=False)
+
+
+HELP = """Convert a raw RGB-D dataset into a prepared sequence folder.
+
+SOURCE is a TUM, Replica (NICE-SLAM layout), ScanNet (SensReader export), 7-Scenes or plain colour + depth folder, its kind detected from the layout; or `synthetic`, the generated ground-vehicle world (then --frames N is a frame count and --resize WxH the rendered size).
+"""
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("prepare", help="Not yet available.")
-    def _cmd() -> None:
-        not_yet("prepare")
+    @app.command("prepare", help=HELP)
+    @user_errors
+    def prepare_cmd(
+        source: str = typer.Argument(..., help="Dataset folder, or 'synthetic'."),
+        output: Path = typer.Option(None, "-o", "--out",
+                                    help="Sequence folder [default: ./slam-out/<name>/sequence]."),
+        kind: Kind = typer.Option(None, "--kind", help="Dataset kind (default: detected)."),
+        frames: str = typer.Option(None, "--frames", callback=_checked(parse_frame_range),
+                                   help="START:STOP:STEP of the source frames; synthetic: N."),
+        resize: str = typer.Option(None, "--resize", callback=_checked(parse_size),
+                                   help="Output size WxH (intrinsics scaled)."),
+        crop: str = typer.Option(None, "--crop", callback=_checked(parse_crop),
+                                 help="Crop N or L,T,R,B pixels before resizing."),
+        denoise: Denoise = typer.Option(Denoise.none, "--denoise", help="Depth denoising."),
+        noise: bool = typer.Option(False, "--noise", help="Add realistic depth/colour noise."),
+        seed: int = typer.Option(0, "--seed", help="Seed of --noise and of the generator."),
+        depth_min: float = typer.Option(0.0, "--depth-min", help="Drop depth nearer (m)."),
+        depth_max: float = typer.Option(0.0, "--depth-max", help="Drop depth farther (m; 0: no limit)."),
+        border: int = typer.Option(0, "--border", help="Mask depth within N px of the edge."),
+        mask_invalid: bool = typer.Option(True, "--mask-invalid/--no-mask-invalid",
+                                          help="Set NaN/negative depth to 0 (invalid)."),
+        flying_pixels: bool = typer.Option(False, "--flying-pixels",
+                                           help="Remove flying pixels at depth edges."),
+        flying_threshold: float = typer.Option(0.05, "--flying-threshold",
+                                               help="Relative depth jump of a flying pixel."),
+        normalize_color: bool = typer.Option(False, "--normalize-color",
+                                             help="Per-sequence exposure/white-balance gains."),
+        bounds: str = typer.Option(None, "--bounds", callback=_checked(parse_bounds),
+                                   help="Scene bounds XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX (m)."),
+        bounds_padding: float = typer.Option(0.1, "--bounds-padding",
+                                             help="Padding of estimated bounds (m)."),
+        fx: float = typer.Option(None, "--fx", help="Focal length x (px)."),
+        fy: float = typer.Option(None, "--fy", help="Focal length y (px)."),
+        cx: float = typer.Option(None, "--cx", help="Principal point x (px)."),
+        cy: float = typer.Option(None, "--cy", help="Principal point y (px)."),
+        depth_scale: float = typer.Option(None, "--depth-scale", help="Depth PNG units per metre."),
+        traj: Path = typer.Option(None, "--traj", help="folder kind: TUM trajectory, one pose a frame."),
+        tum_camera: TumCamera = typer.Option(None, "--tum-camera", help="TUM sensor (default: from the name)."),
+        undistort: bool = typer.Option(True, "--undistort/--no-undistort",
+                                       help="Undistort colour (TUM fr1/fr2)."),
+        scene: str = typer.Option(None, "--scene", help="synthetic: scene name."),
+    ) -> None:
+        options = PrepareOptions(
+            frames=frames, resize=resize, crop=crop, depth_min=depth_min, depth_max=depth_max,
+            border=border, mask_invalid=mask_invalid, denoise=denoise.value,
+            flying_pixels=flying_pixels, flying_threshold=flying_threshold,
+            color_normalization=normalize_color, noise=noise, seed=seed, bounds=bounds,
+            bounds_padding=bounds_padding, fx=fx, fy=fy, cx=cx, cy=cy, depth_scale=depth_scale,
+            trajectory=traj, tum_camera=tum_camera.value if tum_camera else None,
+            undistort=undistort, scene=scene)
+        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TimeRemainingColumn())
+        with Progress(*columns, console=console, transient=True) as bar:
+            result = prepare(source, output, kind.value if kind else None, options, _Bar(bar))
+        print_written(result.written)
+        _summary(result)

@@ -1,0 +1,297 @@
+"""`slam prepare`: a raw dataset (or the synthetic world) -> a canonical sequence folder.
+
+Convention: the default output is ./slam-out/<input name>/sequence
+(./slam-out/synthetic-<scene>/sequence for the generator).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slamcore.data.detect import locate
+from slamcore.data.frame import Frame
+from slamcore.data.meta import SequenceMeta, bounds_tuple, read_meta
+from slamcore.data.parsers import PARSERS, ParserOptions, RawSequence
+from slamcore.data.preprocess import (
+    PreprocessOptions,
+    Preprocessor,
+    estimate_bounds,
+    parse_bounds,
+    parse_crop,
+    parse_frame_range,
+    parse_size,
+    sample_evenly,
+)
+from slamcore.data.sequence import META_FILE, write_sequence
+from slamcore.errors import ConfigError, DataError
+from slamcore.formats.ply import read_ply
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
+
+log = logging.getLogger(__name__)
+
+KINDS = (*PARSERS, "synthetic")
+SYNTHETIC_FRAMES = 100
+SYNTHETIC_DEPTH_SCALE = 5000.0
+NO_GT_PADDING = 1.0
+
+__all__ = ["KINDS", "PrepareOptions", "PrepareResult", "default_output", "parse_bounds",
+           "parse_crop", "parse_frame_range", "parse_size", "prepare", "synthetic_scenes"]
+
+
+@dataclass(frozen=True)
+class PrepareOptions:
+    """Every `slam prepare` option, as the user gave it (strings are parsed by `prepare`).
+
+    `frames` is START:STOP:STEP for datasets and a frame count for `synthetic`; `resize` is
+    WxH (for `synthetic`: the rendered size); `crop` N or L,T,R,B pixel margins; `bounds`
+    XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX metres. Convention: depth limits in metres, 0 = none."""
+
+    frames: str | None = None
+    resize: str | None = None
+    crop: str | None = None
+    depth_min: float = 0.0
+    depth_max: float = 0.0
+    border: int = 0
+    mask_invalid: bool = True
+    denoise: str = "none"
+    flying_pixels: bool = False
+    flying_threshold: float = 0.05
+    color_normalization: bool = False
+    noise: bool = False
+    seed: int = 0
+    bounds: str | None = None
+    bounds_padding: float = 0.1
+    fx: float | None = None
+    fy: float | None = None
+    cx: float | None = None
+    cy: float | None = None
+    depth_scale: float | None = None
+    trajectory: Path | None = None
+    tum_camera: str | None = None
+    undistort: bool = True
+    scene: str | None = None
+
+
+@dataclass(frozen=True)
+class PrepareResult:
+    """What `prepare` wrote: the sequence folder, its entries and its metadata."""
+
+    sequence_dir: Path
+    written: list[Path]
+    meta: SequenceMeta
+    kind: str
+    source_root: Path | None
+
+
+@dataclass(frozen=True)
+class _Source:
+    """A frame source before preprocessing (a parsed dataset or the generator's frames)."""
+
+    name: str
+    source_format: str
+    root: str
+    intrinsics: Intrinsics
+    load: Callable[[int], Frame]
+    has_pose: list[bool]
+    depth_scale: float
+    mesh: TriangleMesh | None = None
+    bounds: NDArray[np.float64] | None = None
+    undistorted: bool = False
+    color_resized: bool = False
+
+
+def synthetic_scenes() -> list[str]:
+    """Scene names of the synthetic generator."""
+    from slamcore.data.synthetic import scene_names
+
+    return scene_names()
+
+
+def default_output(source: Path | str, scene: str | None = None) -> Path:
+    """./slam-out/<input name>/sequence, or ./slam-out/synthetic-<scene>/sequence."""
+    if str(source) == "synthetic":
+        return Path("slam-out") / f"synthetic-{scene or synthetic_scenes()[0]}" / "sequence"
+    return Path("slam-out") / Path(source).resolve().name / "sequence"
+
+
+def _preprocess_options(opts: PrepareOptions, synthetic: bool) -> PreprocessOptions:
+    return PreprocessOptions(
+        frames=parse_frame_range(opts.frames) if opts.frames and not synthetic else
+        parse_frame_range("::1"),
+        crop=parse_crop(opts.crop) if opts.crop else None,
+        resize=parse_size(opts.resize) if opts.resize and not synthetic else None,
+        noise=opts.noise and not synthetic, seed=opts.seed, mask_invalid=opts.mask_invalid,
+        border=opts.border, depth_min=opts.depth_min, depth_max=opts.depth_max,
+        denoise=opts.denoise, flying_pixels=opts.flying_pixels,
+        flying_threshold=opts.flying_threshold, color_normalization=opts.color_normalization,
+        bounds=bounds_tuple(parse_bounds(opts.bounds)) if opts.bounds else None,
+        bounds_padding=opts.bounds_padding)
+
+
+def _parser_options(opts: PrepareOptions) -> ParserOptions:
+    return ParserOptions(fx=opts.fx, fy=opts.fy, cx=opts.cx, cy=opts.cy,
+                         depth_scale=opts.depth_scale, trajectory=opts.trajectory,
+                         tum_camera=opts.tum_camera, undistort=opts.undistort)
+
+
+def _read_mesh(path: Path | None) -> TriangleMesh | None:
+    if path is None:
+        return None
+    mesh = read_ply(path)
+    if mesh.is_empty:
+        raise DataError(f"ground-truth mesh {path} holds no triangles")
+    return mesh
+
+
+def _dataset_source(raw: RawSequence) -> _Source:
+    return _Source(name=raw.name, source_format=raw.source_format, root=str(raw.root.resolve()),
+                   intrinsics=raw.intrinsics, load=raw.load,
+                   has_pose=[f.pose is not None for f in raw.frames],
+                   depth_scale=raw.depth_scale, mesh=_read_mesh(raw.gt_mesh),
+                   undistorted=raw.distortion is not None,
+                   color_resized=raw.color_to_depth_size)
+
+
+def _synthetic_source(opts: PrepareOptions) -> _Source:
+    from slamcore.data.synthetic import generate_sequence
+
+    scene = opts.scene or synthetic_scenes()[0]
+    if scene not in synthetic_scenes():
+        raise ConfigError(f"unknown synthetic scene '{scene}' "
+                          f"(valid: {', '.join(synthetic_scenes())})")
+    try:
+        n = int(opts.frames) if opts.frames else SYNTHETIC_FRAMES
+    except ValueError:
+        raise ConfigError(f"--frames '{opts.frames}' must be a frame count for synthetic") from None
+    width, height = parse_size(opts.resize) if opts.resize else (640, 480)
+    syn = generate_sequence(scene, n, opts.seed, opts.noise, width, height)
+    frames = syn.frames
+    return _Source(name=syn.name, source_format="synthetic", root=f"synthetic:{scene}",
+                   intrinsics=syn.intrinsics, load=lambda i: frames[i],
+                   has_pose=[f.gt_pose is not None for f in frames],
+                   depth_scale=SYNTHETIC_DEPTH_SCALE, mesh=syn.mesh,
+                   bounds=np.asarray(syn.bounds, dtype=np.float64))
+
+
+def _compact(frame: Frame) -> Frame:
+    """The frame with colour held as uint8/255 (exactly what the writer stores), so a
+    cached frame costs a quarter of the memory and writes the same bytes."""
+    rgb = np.rint(np.clip(frame.rgb, 0, 1) * 255).astype(np.uint8)
+    return dataclasses.replace(frame, rgb=rgb)
+
+
+def _expand(frame: Frame) -> Frame:
+    return dataclasses.replace(frame, rgb=frame.rgb.astype(np.float32) / np.float32(255))
+
+
+@dataclass
+class _Sample:
+    """Frames read to estimate bounds/gains, kept (compact) to be written without reloading."""
+
+    frames: dict[int, Frame]
+    bounds: NDArray[np.float64]
+    origin: str
+    pre: Preprocessor
+
+
+def _sample(src: _Source, pre: Preprocessor, indices: list[int],
+            progress: ProgressCallback) -> _Sample:
+    """Scene bounds and their origin, and `pre` with colour gains fitted on the sample."""
+    opts = pre.options
+    posed = [i for i in indices if src.has_pose[i]]
+    picks = sample_evenly(posed or indices[:1], opts.bounds_frames)
+    sample = {}
+    for k, i in enumerate(picks):
+        sample[i] = _compact(pre.apply(src.load(i)))
+        progress(ProgressEvent("sample", k + 1, len(picks), message="estimating bounds"))
+    frames = [_expand(f) for f in sample.values()]
+    fitted = pre.with_color_gains(frames)
+    keep = sample if fitted is pre else {}  # gains change every frame: do not reuse
+    if opts.bounds is not None:
+        return _Sample(keep, np.asarray(opts.bounds), "override", fitted)
+    if src.bounds is not None:
+        return _Sample(keep, src.bounds, "generator", fitted)
+    if not posed:
+        log.warning("%s has no ground-truth poses: bounds come from the first frame at the "
+                    "identity pose, padded by %.1f m; pass --bounds to set them", src.root,
+                    NO_GT_PADDING)
+        first = [dataclasses.replace(frames[0], gt_pose=None)]
+        pad = max(opts.bounds_padding, NO_GT_PADDING)
+        return _Sample(keep, estimate_bounds(first, pre.intrinsics, pad), "first-frame", fitted)
+    bounds = estimate_bounds(frames, pre.intrinsics, opts.bounds_padding)
+    return _Sample(keep, bounds, "estimated", fitted)
+
+
+def _check_output(out: Path) -> None:
+    """Refuse to replace anything but an earlier prepared sequence."""
+    if out.is_file():
+        raise DataError(f"output {out} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / META_FILE).is_file():
+        raise DataError(f"refusing to overwrite {out}: it is not empty and not a prepared "
+                        "sequence (no sequence.json); choose another -o")
+
+
+def _convert(src: _Source, pre: Preprocessor, indices: list[int], out: Path,
+             progress: ProgressCallback) -> SequenceMeta:
+    sample = _sample(src, pre, indices, progress)
+    pre = sample.pre
+    record = pre.record(len(src.has_pose), sample.origin, src.undistorted, src.color_resized)
+    if src.source_format == "synthetic":
+        record = dataclasses.replace(record, noise=pre.options.noise or record.noise)
+    meta = SequenceMeta(name=src.name, source_format=src.source_format,
+                        intrinsics=pre.intrinsics, depth_scale=src.depth_scale,
+                        n_frames=len(indices), bounds=bounds_tuple(sample.bounds),
+                        source_path=src.root, preprocessing=record)
+
+    def frames() -> Iterator[Frame]:
+        for k, i in enumerate(indices):
+            cached = sample.frames.pop(i, None)
+            frame = _expand(cached) if cached is not None else pre.apply(src.load(i))
+            yield dataclasses.replace(frame, index=k)
+
+    report = lambda done, total: progress(ProgressEvent("prepare", done, total))  # noqa: E731
+    write_sequence(out, meta, frames(), src.mesh, progress=report)
+    return read_meta(out / META_FILE)
+
+
+def _written(out: Path) -> list[Path]:
+    names = (META_FILE, "rgb", "depth", "timestamps.txt", "groundtruth.tum", "gt_mesh.ply")
+    return [out / n for n in names if (out / n).exists()]
+
+
+def prepare(source: Path | str, out: Path | None = None, kind: str | None = None,
+            options: PrepareOptions = PrepareOptions(),
+            progress: ProgressCallback = no_progress) -> PrepareResult:
+    """Convert `source` (a dataset folder, or "synthetic") into a canonical sequence at `out`
+    (default `default_output`). Nothing is left behind on error."""
+    synthetic = kind == "synthetic" or (kind is None and str(source) == "synthetic")
+    if kind is not None and kind not in KINDS:
+        raise ConfigError(f"unknown --kind '{kind}' (valid: {', '.join(KINDS)})")
+    pre_opts = _preprocess_options(options, synthetic)
+    root: Path | None = None
+    if synthetic:
+        out = Path(out) if out else default_output("synthetic", options.scene)
+        _check_output(out)
+        src, found = _synthetic_source(options), "synthetic"
+    else:
+        found, root = locate(Path(source), kind)
+        out = Path(out) if out else default_output(source)
+        _check_output(out)
+        src = _dataset_source(PARSERS[found][1](root, _parser_options(options)))
+    indices = pre_opts.frames.indices(len(src.has_pose))
+    if not indices:
+        raise DataError(f"--frames {pre_opts.frames} selects none of the "
+                        f"{len(src.has_pose)} frames of {src.root}")
+    pre = Preprocessor(pre_opts, src.intrinsics)
+    meta = _convert(src, pre, indices, out, progress)
+    return PrepareResult(sequence_dir=out, written=_written(out), meta=meta, kind=found,
+                         source_root=root)
