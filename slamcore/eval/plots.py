@@ -173,20 +173,21 @@ def plot_compare_bars(labels: list[str], rows: list[Headline], path: Path) -> Pa
 
 
 def normalised_scores(rows: list[Headline]) -> tuple[list[str], NDArray[np.float64]]:
-    """Each metric divided by the best run's value, inverted where higher is better, so 1 is
-    the best and larger is worse. Shape: -> (metrics, runs), NaN where absent."""
+    """Each metric relative to the worst run, oriented so that lower is better: v / worst for
+    errors and times, worst / v for completion ratio and fps; 1 = the worst run, values in
+    (0, 1]. Shape: -> (metrics, runs), NaN where absent."""
     cols = _present_columns(rows)
     out = np.full((len(cols), len(rows)), np.nan)
     for i, (key, _, _, lower) in enumerate(cols):
         vals = np.array([np.nan if getattr(r, key) is None else getattr(r, key) for r in rows])
-        best = np.nanmin(vals) if lower else np.nanmax(vals)
+        worst = np.nanmax(vals) if lower else np.nanmin(vals)
         with np.errstate(divide="ignore", invalid="ignore"):
-            out[i] = vals / best if lower else best / vals
+            out[i] = vals / worst if lower else worst / vals
     return [c[1] for c in cols], out
 
 
 def plot_compare_normalised(labels: list[str], rows: list[Headline], path: Path) -> Path:
-    """Grouped bars of `normalised_scores` (1 = best run for that metric)."""
+    """Grouped bars of `normalised_scores` (1 = the worst run for that metric)."""
     titles, scores = normalised_scores(rows)
     fig = Figure(figsize=(max(6, 1.3 * len(titles) * max(len(rows), 2) / 2), 4))
     ax = fig.add_subplot()
@@ -196,7 +197,7 @@ def plot_compare_normalised(labels: list[str], rows: list[Headline], path: Path)
                label=label, color=colormaps["tab10"](j % 10))
     ax.axhline(1.0, color="0.3", lw=1, ls="--")
     ax.set_xticks(range(len(titles)), titles, rotation=20, ha="right", fontsize=8)
-    ax.set_ylabel("relative to the best run (1 = best, higher = worse)")
+    ax.set_ylabel("relative to the worst run (lower is better)")
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()

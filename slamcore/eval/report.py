@@ -16,6 +16,7 @@ from typing import Any
 
 from slamcore.errors import FormatError
 from slamcore.eval.depth import DepthResult
+from slamcore.eval.jsonfile import read_json_object
 from slamcore.eval.reconstruction import ReconstructionResult
 from slamcore.eval.timing import TimingResult
 from slamcore.eval.trajectory import AteResult, ErrorStats, RpeResult
@@ -111,14 +112,7 @@ def write_metrics(path: Path, m: Metrics) -> Path:
 
 def read_headline(path: Path) -> Headline:
     """The headline keys of a metrics.json; raises `FormatError` naming the file."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise FormatError(f"metrics file {path} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise FormatError(f"metrics file {path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise FormatError(f"metrics file {path} must hold a JSON object")
+    data = read_json_object(path, "metrics file")
     try:
         return Headline.from_json(data)
     except (TypeError, ValueError) as exc:

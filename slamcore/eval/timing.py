@@ -6,11 +6,11 @@ Convention: wall-clock seconds.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from slamcore.errors import FormatError
+from slamcore.eval.jsonfile import read_json_object
 
 
 @dataclass(frozen=True)
@@ -26,15 +26,7 @@ class TimingResult:
 
 def read_timing(path: Path) -> TimingResult:
     """Read `timing.json`; raises `FormatError` naming the file and key."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FormatError(f"timing log {path} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise FormatError(f"timing log {path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise FormatError(f"timing log {path} must hold a JSON object")
+    data = read_json_object(path, "timing log")
     try:
         device, frames, duration = data["device"], data["frames"], data["duration_s"]
     except KeyError as exc:

@@ -2,8 +2,8 @@
 runs. Writes metrics.json and the plots beside it.
 
 Run folder (owned by the run workflow): manifest.json (key "sequence": the prepared sequence
-folder), poses.tum, mesh.ply, timing.json. Prepared sequence: sequence.json (width, height,
-fx, fy, cx, cy), groundtruth.tum, gt_mesh.ply.
+folder), poses.tum, mesh.ply, timing.json. Prepared sequence (slamcore.data.sequence):
+sequence.json (read for the intrinsics), groundtruth.tum, gt_mesh.ply.
 
 Convention: poses c2w in metres; see slamcore.eval for the metric definitions.
 """
@@ -11,19 +11,20 @@ Convention: poses c2w in metres; see slamcore.eval for the metric definitions.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.config import EvalConfig
+from slamcore.data.meta import read_meta
+from slamcore.data.sequence import GT_FILE, MESH_FILE, META_FILE
 from slamcore.errors import ConfigError, DataError, EvaluationError, RunFolderError
 from slamcore.eval.compare import Comparison, compare
 from slamcore.eval.depth import depth_l1
+from slamcore.eval.jsonfile import read_json_object
 from slamcore.eval.inputs import check_mesh, check_same_units
 from slamcore.eval.plots import plot_error_over_time, plot_trajectory, write_error_mesh
 from slamcore.eval.reconstruction import distance_to_mesh, reconstruction_metrics
@@ -65,32 +66,15 @@ class SequenceInfo:
     gt_mesh: Path | None
 
 
-def _read_json(path: Path, what: str, error: type[Exception]) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise error(f"{what} {path} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"{what} {path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise error(f"{what} {path} must hold a JSON object")
-    return data
-
-
 def read_sequence_info(folder: Path) -> SequenceInfo:
     """Intrinsics and ground-truth files of a prepared sequence folder."""
     folder = Path(folder)
-    meta = _read_json(folder / "sequence.json", "sequence description", DataError)
-    try:
-        intr = Intrinsics(width=int(meta["width"]), height=int(meta["height"]),
-                          fx=float(meta["fx"]), fy=float(meta["fy"]),
-                          cx=float(meta["cx"]), cy=float(meta["cy"]))
-    except KeyError as exc:
-        raise DataError(f"{folder / 'sequence.json'} lacks the key {exc}") from None
-    except (TypeError, ValueError) as exc:
-        raise DataError(f"{folder / 'sequence.json'}: bad intrinsics ({exc})") from None
-    traj, mesh = folder / "groundtruth.tum", folder / "gt_mesh.ply"
-    return SequenceInfo(intr, traj if traj.exists() else None, mesh if mesh.exists() else None)
+    if not (folder / META_FILE).is_file():
+        raise DataError(f"{folder} is not a prepared sequence (no {META_FILE})")
+    meta = read_meta(folder / META_FILE)
+    traj, mesh = folder / GT_FILE, folder / MESH_FILE
+    return SequenceInfo(meta.intrinsics, traj if traj.is_file() else None,
+                        mesh if mesh.is_file() else None)
 
 
 def _check_config(cfg: EvalConfig) -> None:
@@ -212,7 +196,7 @@ def evaluate_files(mesh_path: Path | None, gt_mesh_path: Path | None, traj_path:
 
 
 def _sequence_of(run_dir: Path) -> Path:
-    manifest = _read_json(run_dir / "manifest.json", "run manifest", RunFolderError)
+    manifest = read_json_object(run_dir / "manifest.json", "run manifest", RunFolderError)
     seq = manifest.get("sequence")
     if isinstance(seq, dict):  # tolerate {"path": ...}
         seq = seq.get("path")

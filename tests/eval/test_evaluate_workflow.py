@@ -10,10 +10,12 @@ import pytest
 from eval_meshes import moved, room, scaled
 
 from slamcore.config import EvalConfig
+from slamcore.data.meta import SequenceMeta, write_meta
 from slamcore.errors import EvaluationError, FormatError, RunFolderError
 from slamcore.eval.depth import look_at
 from slamcore.formats.ply import read_ply, write_ply
 from slamcore.formats.trajectory import Trajectory, write_tum
+from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.workflows.evaluate import compare_runs, evaluate_files, evaluate_run
 
 CFG = EvalConfig(n_points=20_000, n_views=6, view_size=40, view_focal=25.0, cull_max_cameras=8)
@@ -32,8 +34,11 @@ def circle_trajectory(n: int = 40) -> Trajectory:
 def make_sequence(root: Path) -> Path:
     seq = root / "seq"
     seq.mkdir()
-    (seq / "sequence.json").write_text(json.dumps(
-        {"width": 64, "height": 48, "fx": 40.0, "fy": 40.0, "cx": 31.5, "cy": 23.5}))
+    intr = Intrinsics(width=64, height=48, fx=40.0, fy=40.0, cx=31.5, cy=23.5)
+    write_meta(seq / "sequence.json", SequenceMeta(
+        name="room", source_format="synthetic", intrinsics=intr, depth_scale=1000.0,
+        n_frames=40, bounds=((-2.0, -1.5, 0.0), (2.0, 1.5, 2.5)), has_gt=True,
+        has_gt_mesh=True))
     write_tum(seq / "groundtruth.tum", circle_trajectory())
     write_ply(seq / "gt_mesh.ply", room())
     return seq

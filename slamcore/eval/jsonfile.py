@@ -1,0 +1,24 @@
+"""Reading the small JSON files of the evaluation (timing log, metrics, manifest)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from slamcore.errors import FormatError, SlamError
+
+
+def read_json_object(path: Path, what: str, error: type[SlamError] = FormatError
+                     ) -> dict[str, Any]:
+    """The JSON object in `path`; raises `error` naming `what` and the file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{what} {path} does not exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{what} {path} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise error(f"{what} {path} must hold a JSON object")
+    return data

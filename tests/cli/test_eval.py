@@ -1,0 +1,74 @@
+"""`slam eval`: run folders, files, --compare, and one red line for user errors."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from cli.app import app
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "eval"))
+from eval_meshes import room, scaled  # noqa: E402
+from test_evaluate_workflow import make_run, make_sequence  # noqa: E402
+
+from slamcore.formats.ply import write_ply  # noqa: E402
+
+FAST = ["--points", "5000", "--views", "3"]
+
+
+def _invoke(*args: str):  # type: ignore[no-untyped-def]
+    return CliRunner().invoke(app, ["eval", *args], catch_exceptions=False)
+
+
+def test_eval_run_folder_prints_table_and_paths(tmp_path: Path) -> None:
+    run = make_run(tmp_path, make_sequence(tmp_path), "run", noise=0.01, offset=0.01)
+    result = _invoke(str(run), *FAST, "--cull", "frustum", "--seed", "3")
+    assert result.exit_code == 0, result.output
+    assert "ATE RMSE [cm]" in result.output and "frustum" in result.output
+    assert f"wrote {run / 'metrics.json'}" in result.output
+    data = json.loads((run / "metrics.json").read_text())
+    assert data["detail"]["reconstruction"]["n_points"] == 5000
+    assert data["detail"]["reconstruction"]["seed"] == 3
+
+
+def test_eval_files_with_output_path(tmp_path: Path) -> None:
+    seq = make_sequence(tmp_path)
+    run = make_run(tmp_path, seq, "run", noise=0.01, offset=0.0)
+    out = tmp_path / "out" / "m.json"
+    result = _invoke(str(run / "mesh.ply"), "--gt", str(seq / "gt_mesh.ply"),
+                     "--traj", str(run / "poses.tum"), "--gt-traj", str(seq / "groundtruth.tum"),
+                     "-o", str(out), "--sequence", str(seq), "--icp", *FAST)
+    assert result.exit_code == 0, result.output
+    data = json.loads(out.read_text())
+    assert {"ate_rmse_m", "accuracy_m", "depth_l1_m"} <= set(data)
+    assert data["detail"]["reconstruction"]["cull"] == "occlusion"
+    assert data["detail"]["reconstruction"]["icp_transform"] is not None
+    assert (tmp_path / "out" / "mesh_error.png").exists()
+
+
+def test_eval_compare(tmp_path: Path) -> None:
+    seq = make_sequence(tmp_path)
+    runs = [make_run(tmp_path, seq, f"r{k}", noise=0.01 * (k + 1), offset=0.0) for k in range(2)]
+    result = _invoke("--compare", *map(str, runs), "-o", str(tmp_path / "cmp"), *FAST)
+    assert result.exit_code == 0, result.output
+    assert "r0" in result.output and "r1" in result.output
+    assert (tmp_path / "cmp" / "compare_bars.png").exists()
+
+
+def test_user_errors_are_one_red_line(tmp_path: Path) -> None:
+    seq = make_sequence(tmp_path)
+    missing = _invoke(str(tmp_path / "nope.ply"), "--gt", str(seq / "gt_mesh.ply"))
+    assert missing.exit_code == 1
+    assert "nope.ply does not exist" in missing.output
+    assert "Traceback" not in missing.output
+    write_ply(tmp_path / "mm.ply", scaled(room(), 1000.0))
+    units = _invoke(str(tmp_path / "mm.ply"), "--gt", str(seq / "gt_mesh.ply"), *FAST)
+    assert units.exit_code == 1 and "different units" in units.output
+    bad_cull = _invoke(str(tmp_path / "mm.ply"), "--gt", str(seq / "gt_mesh.ply"),
+                       "--cull", "sideways")
+    assert bad_cull.exit_code == 1 and "eval.cull" in bad_cull.output
+    assert _invoke().exit_code == 1  # nothing to evaluate
+    assert _invoke(str(tmp_path / "no_run_dir")).exit_code == 1
