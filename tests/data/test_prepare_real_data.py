@@ -1,0 +1,121 @@
+"""`slam prepare` round trips of the real data in ../shared/data (skipped when absent):
+intrinsics, frame count, timestamps and poses match the source, and depth moved by the GT
+poses lands on one surface (TUM: two frames agree; Replica: frames lie on the GT mesh)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial import cKDTree
+
+from slamcore.data.detect import locate
+from slamcore.data.parsers import PARSERS, ParserOptions
+from slamcore.data.sequence import Sequence
+from slamcore.formats.ply import read_ply
+from slamcore.formats.trajectory import read_matrix_rows, read_tum
+from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.rays import backproject
+from slamcore.workflows.prepare import prepare
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+TUM = DATA / "tum_fr1_xyz_37"
+REPLICA = DATA / "replica_office0_4frames"
+
+
+def _need(path: Path) -> None:
+    if not path.is_dir():
+        pytest.skip(f"{path} is not present")
+
+
+def _world_points(seq: Sequence, i: int, stride: int = 4) -> np.ndarray:
+    f = seq.frame(i)
+    d = np.zeros_like(f.depth)
+    d[::stride, ::stride] = f.depth[::stride, ::stride]
+    return backproject(seq.intrinsics, torch.from_numpy(d).double(),
+                       torch.from_numpy(f.gt_pose)).numpy()
+
+
+@pytest.fixture(scope="module")
+def tum_seq(tmp_path_factory: pytest.TempPathFactory) -> Sequence:
+    _need(TUM)
+    return Sequence(prepare(TUM, tmp_path_factory.mktemp("tum") / "seq").sequence_dir)
+
+
+@pytest.fixture(scope="module")
+def replica_seq(tmp_path_factory: pytest.TempPathFactory) -> Sequence:
+    _need(REPLICA)
+    return Sequence(prepare(REPLICA, tmp_path_factory.mktemp("rep") / "seq").sequence_dir)
+
+
+def test_tum_round_trip(tum_seq: Sequence) -> None:
+    assert tum_seq.intrinsics == Intrinsics(640, 480, 517.3, 516.5, 318.6, 255.3)
+    assert len(tum_seq) == 37 and tum_seq.meta.depth_scale == 5000.0
+    assert tum_seq.meta.preprocessing.undistorted
+    stamps = [float(line.split()[0]) for line in (TUM / "rgb.txt").read_text().splitlines()
+              if line and not line.startswith("#")]
+    np.testing.assert_allclose(tum_seq.timestamps, stamps, atol=1e-6)
+    gt = read_tum(TUM / "groundtruth.txt")
+    assert tum_seq.gt_valid.all()
+    for t, pose in zip(tum_seq.timestamps, tum_seq.gt_poses):
+        k = int(np.argmin(np.abs(gt.timestamps - t)))
+        assert abs(gt.timestamps[k] - t) < 0.006
+        assert np.linalg.norm(pose[:3, 3] - gt.poses[k, :3, 3]) < 0.005
+        assert np.abs(pose[:3, :3] - gt.poses[k, :3, :3]).max() < 0.01
+
+
+def test_tum_depth_matches_source_pixels(tum_seq: Sequence) -> None:
+    from slamcore.formats.images import read_depth
+
+    first = sorted((TUM / "depth").iterdir())[0]
+    np.testing.assert_array_equal(tum_seq.frame(0).depth, read_depth(first, 5000.0))
+
+
+def test_tum_two_frames_land_on_the_same_surface(tum_seq: Sequence) -> None:
+    a, b = _world_points(tum_seq, 0), _world_points(tum_seq, 30)
+    moved = np.linalg.norm(tum_seq.gt_poses[30, :3, 3] - tum_seq.gt_poses[0, :3, 3])
+    assert moved > 0.1  # the test means something: the camera moved
+    dist, _ = cKDTree(a).query(b)
+    assert np.median(dist) < 0.02, np.median(dist)
+
+
+def test_tum_bounds_hold_the_points(tum_seq: Sequence) -> None:
+    pts = _world_points(tum_seq, 18)
+    lo, hi = tum_seq.bounds
+    assert ((pts >= lo) & (pts <= hi)).all(axis=1).mean() > 0.99
+
+
+def test_replica_round_trip(replica_seq: Sequence) -> None:
+    assert replica_seq.intrinsics == Intrinsics(1200, 680, 600.0, 600.0, 599.5, 339.5)
+    assert len(replica_seq) == 4 and replica_seq.meta.depth_scale == 6553.5
+    np.testing.assert_array_equal(replica_seq.timestamps, [0, 1, 2, 3])
+    traj = read_matrix_rows(REPLICA / "office0" / "traj.txt")
+    np.testing.assert_allclose(replica_seq.gt_poses, traj[:4], atol=1e-7)
+    assert replica_seq.gt_mesh_path is not None
+    src, ours = read_ply(REPLICA / "office0_mesh.ply"), read_ply(replica_seq.gt_mesh_path)
+    np.testing.assert_allclose(ours.vertices, src.vertices, atol=1e-6)
+    np.testing.assert_array_equal(ours.faces, src.faces)
+
+
+def test_replica_depth_lies_on_the_gt_mesh(replica_seq: Sequence) -> None:
+    o3d = pytest.importorskip("open3d")
+    mesh = read_ply(replica_seq.gt_mesh_path)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                        o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    for i in (0, 3):
+        pts = _world_points(replica_seq, i, stride=8).astype(np.float32)
+        dist = scene.compute_distance(o3d.core.Tensor(pts)).numpy()
+        assert np.median(dist) < 0.02, (i, np.median(dist))
+
+
+@pytest.mark.parametrize("path", [REPLICA, REPLICA / "office0", TUM,
+                                  DATA / "tum_fr1_rpy_150"], ids=lambda p: p.name)
+def test_real_layouts_are_detected(path: Path) -> None:
+    _need(path)
+    kind, root = locate(path)
+    assert kind == ("replica" if "replica" in str(path) else "tum")
+    raw = PARSERS[kind][1](root, ParserOptions())
+    assert len(raw) in (4, 37, 150) and raw.gt_poses is not None
