@@ -3,8 +3,8 @@
 
 Modes (as in Co-SLAM's evaluation): "none"; "frustum" keeps faces with a vertex inside some
 camera frustum (in front, inside the image, within the depth range); "occlusion" additionally
-requires that vertex not to be hidden behind the depth seen by that camera (the mesh's own
-rendered depth, or the given sensor depth maps), within a tolerance.
+requires that vertex not to be hidden, within a tolerance, behind the mesh itself (a ray cast
+from the camera to the vertex) or behind the given sensor depth maps.
 
 Convention: poses are c2w 4x4 in metres, OpenCV camera axes (x right, y down, z forward);
 depth is z along the optical axis (ray directions have z = 1), 0 = no surface.
@@ -97,14 +97,13 @@ def _in_frustum(u: NDArray[np.float64], v: NDArray[np.float64], z: NDArray[np.fl
 
 
 def _unoccluded(u: NDArray[np.float64], v: NDArray[np.float64], z: NDArray[np.float64],
-                depth: NDArray[np.float32], tolerance: float, sensor: bool) -> NDArray[np.bool_]:
-    """Shape: u, v, z (K,) of in-frustum points; depth (H, W)."""
+                depth: NDArray[np.float32], tolerance: float) -> NDArray[np.bool_]:
+    """Points not behind the sensor depth at their pixel; where the depth is invalid the
+    sensor saw nothing. Shape: u, v, z (K,) of in-frustum points; depth (H, W)."""
     col = np.clip(np.rint(u).astype(np.int64), 0, depth.shape[1] - 1)
     row = np.clip(np.rint(v).astype(np.int64), 0, depth.shape[0] - 1)
     seen = depth[row, col].astype(np.float64)
-    if sensor:  # a sensor saw nothing where its depth is invalid
-        return (seen > 0) & (z <= seen + tolerance)
-    return (seen <= 0) | (z <= seen + tolerance)  # a miss at a silhouette: not hidden
+    return (seen > 0) & (z <= seen + tolerance)
 
 
 def subsample_cameras(n: int, max_cameras: int) -> NDArray[np.int64]:
@@ -126,30 +125,42 @@ def _check_inputs(mode: str, poses: NDArray[np.float64], depth_maps: NDArray | N
                         f"{intr.width}x{intr.height}")
 
 
+def _unoccluded_by_mesh(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.float64],
+                        c2w: NDArray[np.float64], z: NDArray[np.float64], tolerance: float
+                        ) -> NDArray[np.bool_]:
+    """Cast one ray from the camera centre towards each point (direction scaled so that t is
+    depth along the optical axis); the point is visible when the first hit is not nearer than
+    its depth minus `tolerance`. Shape: points (K, 3), z (K,) -> (K,)."""
+    origin = c2w[:3, 3]
+    dirs = (points - origin) / z[:, None]
+    rays = np.concatenate([np.broadcast_to(origin, dirs.shape), dirs], axis=1)
+    t_hit = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+    return t_hit >= z - tolerance
+
+
 def visible_vertices(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intrinsics,
                      mode: str = "occlusion", depth_maps: NDArray[np.float32] | None = None,
                      max_depth: float = 0.0, tolerance: float = 0.03, max_cameras: int = 200
                      ) -> NDArray[np.bool_]:
     """Which vertices some camera saw. Shape: poses (N, 4, 4) c2w, depth_maps (N, H, W) or
-    None -> (V,) bool. Only a subsample of at most `max_cameras` cameras is used."""
+    None -> (V,) bool. Only a subsample of at most `max_cameras` cameras is used; without
+    depth maps occlusion is tested by casting a ray to each candidate vertex."""
     poses = np.asarray(poses, dtype=np.float64)
     _check_inputs(mode, poses, depth_maps, intr)
     seen = np.zeros(len(mesh.vertices), dtype=bool)
     if mode == "none":
         return ~seen
-    ids = subsample_cameras(len(poses), max_cameras)
-    rendered = None
-    if mode == "occlusion" and depth_maps is None:
-        rendered = render_depth(mesh, poses[ids], intr)
-    for k in ids:
+    scene = raycasting_scene(mesh) if mode == "occlusion" and depth_maps is None else None
+    for k in subsample_cameras(len(poses), max_cameras):
         todo = np.nonzero(~seen)[0]
         u, v, z = project(mesh.vertices[todo], poses[k], intr)
         inside = _in_frustum(u, v, z, intr, max_depth)
-        if mode == "occlusion":
-            depth = next(rendered) if rendered is not None else depth_maps[k]
-            hit = np.nonzero(inside)[0]
-            inside[hit] = _unoccluded(u[hit], v[hit], z[hit], depth, tolerance,
-                                      sensor=rendered is None)
+        hit = np.nonzero(inside)[0]
+        if mode == "occlusion" and scene is not None:
+            inside[hit] = _unoccluded_by_mesh(scene, mesh.vertices[todo[hit]], poses[k], z[hit],
+                                              tolerance)
+        elif mode == "occlusion" and depth_maps is not None:
+            inside[hit] = _unoccluded(u[hit], v[hit], z[hit], depth_maps[k], tolerance)
         seen[todo[inside]] = True
     return seen
 
