@@ -67,10 +67,18 @@ def test_tum_round_trip(tum_seq: Sequence) -> None:
 
 
 def test_tum_depth_matches_source_pixels(tum_seq: Sequence) -> None:
+    """Depth is kept as recorded, except where the undistorted colour has no source pixel
+    (black corners): there it is masked."""
     from slamcore.formats.images import read_depth
 
     first = sorted((TUM / "depth").iterdir())[0]
-    np.testing.assert_array_equal(tum_seq.frame(0).depth, read_depth(first, 5000.0))
+    source, ours = read_depth(first, 5000.0), tum_seq.frame(0)
+    kept = ours.depth > 0
+    np.testing.assert_array_equal(ours.depth[kept], source[kept])
+    masked = (source > 0) & ~kept
+    assert 0.001 < masked.mean() < 0.08
+    black = ours.rgb.max(axis=-1) == 0  # the corners undistortion leaves empty
+    assert black.any() and not (black & kept).any()
 
 
 def test_tum_two_frames_land_on_the_same_surface(tum_seq: Sequence) -> None:

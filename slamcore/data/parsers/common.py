@@ -8,6 +8,7 @@ metres * `depth_scale`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import re
 from dataclasses import dataclass
@@ -86,7 +87,8 @@ class RawSequence:
 
     def load(self, i: int) -> Frame:
         """Frame `i` at the source resolution: colour undistorted (when a distortion is
-        known) and resized to the depth size where the dataset needs it."""
+        known; depth is then masked where the undistorted colour has no source pixel) and
+        resized to the depth size where the dataset needs it."""
         raw = self.frames[i]
         depth = read_depth(raw.depth_path, self.depth_scale, self.depth_invalid_units)
         intr = self.intrinsics
@@ -102,8 +104,18 @@ class RawSequence:
             rgb = cv2.resize(rgb, (intr.width, intr.height), interpolation=cv2.INTER_AREA)
         if self.distortion is not None:
             rgb = cv2.undistort(rgb, intr.matrix(), self.distortion)
+            depth = np.where(undistorted_coverage(intr, tuple(self.distortion)), depth, 0.0
+                             ).astype(np.float32)
         return Frame(index=i, timestamp=raw.timestamp, rgb=rgb.astype(np.float32) / 255.0,
                      depth=depth, gt_pose=raw.pose)
+
+
+@functools.lru_cache(maxsize=4)
+def undistorted_coverage(intr: Intrinsics, distortion: tuple[float, ...]) -> NDArray[np.bool_]:
+    """Pixels of the undistorted image that have a source pixel (the rest come out black,
+    so their depth is masked too). Shape: (H, W) bool."""
+    ones = np.full((intr.height, intr.width), 255, np.uint8)
+    return cv2.undistort(ones, intr.matrix(), np.asarray(distortion)) == 255
 
 
 def apply_camera_flags(intr: Intrinsics, opts: ParserOptions) -> Intrinsics:
