@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from slamcore.eval.depth import look_at
-from slamcore.eval.report import COLUMNS, Headline
+from slamcore.eval.report import Headline, present_columns
 from slamcore.eval.trajectory import AteResult
 from slamcore.formats.ply import write_ply
 from slamcore.geometry.intrinsics import Intrinsics
@@ -153,13 +153,9 @@ def write_error_mesh(mesh: TriangleMesh, errors: NDArray[np.float64], vmax: floa
     return write_ply(ply_path, coloured), render_error_png(coloured, png_path, vmax)
 
 
-def _present_columns(rows: list[Headline]) -> list[tuple[str, str, float, bool]]:
-    return [c for c in COLUMNS if any(getattr(r, c[0]) is not None for r in rows)]
-
-
 def plot_compare_bars(labels: list[str], rows: list[Headline], path: Path) -> Path:
     """One bar chart per metric across runs."""
-    cols = _present_columns(rows)
+    cols = present_columns(rows)
     fig = Figure(figsize=(3.2 * max(len(cols), 1), 3.6))
     for k, (key, title, factor, lower) in enumerate(cols):
         ax = fig.add_subplot(1, len(cols), k + 1)
@@ -176,7 +172,7 @@ def normalised_scores(rows: list[Headline]) -> tuple[list[str], NDArray[np.float
     """Each metric relative to the worst run, oriented so that lower is better: v / worst for
     errors and times, worst / v for completion ratio and fps; 1 = the worst run, values in
     (0, 1]. Shape: -> (metrics, runs), NaN where absent."""
-    cols = _present_columns(rows)
+    cols = present_columns(rows)
     out = np.full((len(cols), len(rows)), np.nan)
     for i, (key, _, _, lower) in enumerate(cols):
         vals = np.array([np.nan if getattr(r, key) is None else getattr(r, key) for r in rows])

@@ -125,9 +125,14 @@ def _cell(value: float | None, factor: float) -> str:
     return f"{value * factor:.3f}"
 
 
+def present_columns(rows: list[Headline]) -> list[tuple[str, str, float, bool]]:
+    """The `COLUMNS` that at least one row has a value for."""
+    return [c for c in COLUMNS if any(getattr(r, c[0]) is not None for r in rows)]
+
+
 def markdown_table(labels: list[str], rows: list[Headline]) -> str:
     """One row per run, one column per metric present in any run (best value in bold)."""
-    cols = [c for c in COLUMNS if any(getattr(r, c[0]) is not None for r in rows)]
+    cols = present_columns(rows)
     head = "| run | " + " | ".join(c[1] for c in cols) + " |"
     sep = "|---|" + "---:|" * len(cols)
     best = {key: _best([getattr(r, key) for r in rows], lower) for key, _, _, lower in cols}
@@ -136,7 +141,8 @@ def markdown_table(labels: list[str], rows: list[Headline]) -> str:
         cells = []
         for key, _, factor, _ in cols:
             text = _cell(getattr(row, key), factor)
-            bold = len(rows) > 1 and getattr(row, key) is not None and getattr(row, key) == best[key]
+            value = getattr(row, key)
+            bold = len(rows) > 1 and value is not None and value == best[key]
             cells.append(f"**{text}**" if bold else text)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

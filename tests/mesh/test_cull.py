@@ -103,3 +103,25 @@ def test_none_keeps_the_mesh_and_bad_inputs_are_errors() -> None:
         cull_mesh(mesh, np.eye(4), INTR, mode="frustum")
     with pytest.raises(DataError, match="depth maps"):
         visible_vertices(mesh, EYE, INTR, mode="occlusion", depth_maps=np.zeros((1, 5, 5)))
+
+
+def test_real_replica_mesh_occlusion_is_a_subset_of_frustum() -> None:
+    from pathlib import Path
+
+    from slamcore.formats.ply import read_ply
+    from slamcore.formats.trajectory import read_matrix_rows
+
+    data = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+    data = data / "replica_office0_4frames"
+    if not (data / "office0_mesh.ply").exists():
+        pytest.skip("shared Replica data not present")
+    mesh = read_ply(data / "office0_mesh.ply")
+    poses = read_matrix_rows(data / "office0" / "traj.txt")
+    intr = Intrinsics(width=1200, height=680, fx=600.0, fy=600.0, cx=599.5, cy=339.5)
+    frustum = visible_vertices(mesh, poses, intr, mode="frustum", max_cameras=50)
+    occl = visible_vertices(mesh, poses, intr, mode="occlusion", max_cameras=50)
+    assert not (occl & ~frustum).any()
+    assert 0.3 < occl.mean() < frustum.mean() < 1.0
+    # a looser tolerance can only reveal more
+    loose = visible_vertices(mesh, poses, intr, mode="occlusion", max_cameras=50, tolerance=0.5)
+    assert not (occl & ~loose).any()
