@@ -10,6 +10,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from cli.common import console, out, print_written, user_errors
 from slamcore.config import SlamConfig, build_config
+from slamcore.workflows.demo import demo
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.progress import ProgressEvent
 from slamcore.workflows.slam import (
@@ -129,3 +130,20 @@ def register(app: typer.Typer) -> None:
         result = mesh_run(run, voxel, out_path, device)
         print_written([result.path])
         out.print(f"{result.vertices} vertices, {result.faces} faces", highlight=False)
+
+    @app.command("demo")
+    @user_errors
+    def demo_cmd(out_dir: Path = typer.Option(Path("slam-out/demo"), "-o", "--out",
+                                              help="Run folder."),
+                 preset: str = typer.Option("realtime", "--preset", help="Config preset."),
+                 device: str = DEVICE, sets: list[str] = SETS) -> None:
+        """The main job on the bundled sample data: run, mesh and evaluate, then print the
+        headline figures."""
+        seq = default_sequence()
+        cfg = _config(seq, preset, None, None, None, None, None, device, None, sets, None)
+        with _progress_bar("demo") as bar:
+            task = bar.add_task("demo", total=None, info="")
+            result = demo(seq, out_dir, cfg, lambda ev: bar.update(
+                task, completed=ev.done, total=ev.total, info=f"{ev.fps:.2f} fps"))
+        print_written([*result.summary.written, result.mesh.path, *result.report.written])
+        out.print(result.report.table)

@@ -46,7 +46,7 @@ class Manifest:
     format_version: int = FORMAT_VERSION
     package_version: str = __version__
     device: str = ""
-    architecture: str = ""
+    architecture: dict[str, Any] = field(default_factory=dict)
     progress: Progress = field(default_factory=Progress)
 
     def slam_config(self) -> SlamConfig:

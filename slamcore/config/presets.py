@@ -51,7 +51,8 @@ def tum() -> SlamConfig:
         field=dataclasses.replace(base.field, truncation=0.05),
         render=RenderConfig(n_uniform=64, n_surface=21, surface_range=0.25, far=5.0),
         losses=LossConfig(rgb=1.0, depth=0.1, sdf=5000.0, free_space=10.0, smooth=1e-8,
-                          smooth_patch=64),
+                          smooth_patch=64, smooth_voxel=0.04, smooth_margin=0.0,
+                          rgb_missing=1.0, depth_max=5.0),
         tracking=dataclasses.replace(base.tracking, lr_rot=1e-2, lr_trans=1e-2),
         mapping=dataclasses.replace(base.mapping, first_iterations=1000, iterations=20),
     )
@@ -96,12 +97,29 @@ def tiny() -> SlamConfig:
     )
 
 
+def realtime() -> SlamConfig:
+    """Live-rate budget on a CPU (issue 6): 320x240 working resolution, few rays and samples
+    per tracking iteration, short mapping steps. Replica-like weights."""
+    base = synthetic()
+    return dataclasses.replace(
+        base,
+        preset="realtime",
+        render=dataclasses.replace(base.render, n_uniform=12, n_surface=11),
+        tracking=dataclasses.replace(base.tracking, iterations=6, n_rays=256, border=10,
+                                     lr_rot=2e-3, lr_trans=2e-3),
+        mapping=dataclasses.replace(base.mapping, first_iterations=100, iterations=5,
+                                    n_rays=1024, min_current_rays=64),
+        realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
+    )
+
+
 PRESETS: dict[str, Callable[[], SlamConfig]] = {
     "replica": replica,
     "tum": tum,
     "scannet": scannet,
     "synthetic": synthetic,
     "tiny": tiny,
+    "realtime": realtime,
 }
 
 

@@ -128,6 +128,7 @@ class MappingConfig:
     pose_lr_trans: float = 1e-3
     pose_update_every: int = 5
     bundle_adjust: bool = True
+    optimise_current: bool = False  # Co-SLAM's optim_cur: also refine the current frame's pose
 
 
 @dataclass(frozen=True)

@@ -32,10 +32,10 @@ class MapResult:
 
 def build_map_optimizer(field: nn.Module, cfg: MappingConfig) -> torch.optim.Adam:
     """Adam over the field: grid tables at `lr`, decoders at `lr` with weight decay."""
-    grid, decoders = field.parameter_groups()  # type: ignore[operator]
+    groups = field.parameter_groups()  # type: ignore[operator]
     return torch.optim.Adam([
-        {"params": grid, "lr": cfg.lr, "weight_decay": 0.0},
-        {"params": decoders, "lr": cfg.lr, "weight_decay": cfg.decoder_weight_decay},
+        {"params": groups.grid, "lr": cfg.lr, "weight_decay": 0.0},
+        {"params": groups.decoder, "lr": cfg.lr, "weight_decay": cfg.decoder_weight_decay},
     ], betas=(0.9, 0.99))
 
 
@@ -71,23 +71,33 @@ class Mapper:
 
     def optimise(self, frame: FrameTensors, pose: Tensor, keyframes: KeyframeStore,
                  optimise_poses: bool) -> MapResult:
-        """One mapping step: `iterations` of rays from all keyframes + the current frame."""
-        kf_poses = keyframes.poses
-        free = PoseUpdates(torch.cat([kf_poses[1:], pose[None]]))
+        """One mapping step: `iterations` of rays from all keyframes + the current frame.
+
+        With `optimise_poses`, keyframe poses but the first (and the current frame's pose
+        when `optimise_current`) are refined, stepping every `pose_update_every` iterations.
+        """
+        fixed = torch.cat([keyframes.poses, pose[None]])
+        n_fixed = 1 if optimise_poses else len(fixed)
+        if optimise_poses and not self.cfg.optimise_current:
+            n_free = len(fixed) - 2
+        else:
+            n_free = len(fixed) - n_fixed
+        free = PoseUpdates(fixed[n_fixed:n_fixed + n_free])
         pose_opt = free.optimizer(self.cfg.pose_lr_rot, self.cfg.pose_lr_trans)
         n_cur = max(self.cfg.min_current_rays, self.cfg.n_rays // (len(keyframes) + 1))
         loss = float("nan")
+
+        def current_poses() -> Tensor:
+            return torch.cat([fixed[:n_fixed], free(), fixed[n_fixed + n_free:]])
+
         for it in range(1, self.cfg.iterations + 1):
-            poses = torch.cat([kf_poses[:1], free()]) if optimise_poses else torch.cat(
-                [kf_poses, pose[None]])
-            terms = self._ba_loss(frame, poses, keyframes, n_cur)
-            self._step_field(terms)
-            loss = float(terms.detach())
-            if optimise_poses and it % self.cfg.pose_update_every == 0:
+            total = self._ba_loss(frame, current_poses(), keyframes, n_cur)
+            self._step_field(total)
+            loss = float(total.detach())
+            if n_free > 0 and it % self.cfg.pose_update_every == 0:
                 pose_opt.step()
                 pose_opt.zero_grad(set_to_none=True)
-        final = torch.cat([kf_poses[:1], free().detach()]) if optimise_poses else torch.cat(
-            [kf_poses, pose[None]])
+        final = current_poses().detach()
         return MapResult(loss=loss, iterations=self.cfg.iterations,
                          keyframe_poses=final[:-1], current_pose=final[-1])
 

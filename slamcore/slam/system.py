@@ -67,7 +67,7 @@ class SlamSystem:
         objective = Objective(cfg.render, cfg.losses, cfg.field.truncation)
         self.tracker = Tracker(cfg.tracking, field, objective, intrinsics, generator)
         self.mapper = Mapper(cfg.mapping, field, objective,
-                             SmoothnessTerm(cfg.losses, bounds, cfg.field.encoding.voxel_size),
+                             SmoothnessTerm(cfg.losses, bounds),
                              intrinsics, generator)
         self.keyframes = KeyframeStore()
         self.graph = PoseGraph()

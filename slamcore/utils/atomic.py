@@ -21,13 +21,22 @@ def _check_writable(directory: Path) -> None:
         raise SlamError(f"output folder {directory} is not writable")
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: Path, writer: Callable[[Path], None]) -> Path:
-    """Call `writer(tmp_path)` then rename the temporary file onto `path`."""
+    """Call `writer(tmp_path)` then rename the temporary file onto `path`.
+
+    The file gets the usual permissions (0666 less the umask), not mkstemp's 0600."""
     path = Path(path)
     _check_writable(path.parent)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
+    os.chmod(tmp_path, 0o666 & ~_umask())
     try:
         writer(tmp_path)
         os.replace(tmp_path, path)

@@ -7,6 +7,7 @@ ground-truth frame (the first frame starts at its ground-truth pose when one exi
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, replace
@@ -82,6 +83,17 @@ def default_run_dir(sequence: Path) -> Path:
     return Path("slam-out") / name / "run"
 
 
+def working_sequence(seq: Sequence, cfg: SlamConfig) -> Sequence:
+    """The sequence read at the realtime working resolution (aspect kept, never upscaled)."""
+    if not cfg.realtime.enabled:
+        return seq
+    w, h = seq.intrinsics.width, seq.intrinsics.height
+    scale = min(1.0, cfg.realtime.working_width / w, cfg.realtime.working_height / h)
+    if scale >= 1.0:
+        return seq
+    return seq.resized(max(1, round(w * scale)), max(1, round(h * scale)))
+
+
 def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
     """Poses used for MAP mode / the first frame: GT, or another run's estimate."""
     if job.mode != Mode.MAP or job.poses == "gt":
@@ -107,7 +119,8 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
         raise RunFolderError(f"{job.run} holds no field to track against: run `slam map` first")
     manifest = Manifest(sequence=str(job.sequence.resolve()), fingerprint=fingerprint,
                         config=to_dict(job.cfg), mode=job.mode.value,
-                        device=device_name(device), architecture=field.describe())
+                        device=device_name(device),
+                        architecture=dataclasses.asdict(field.describe()))
     run.write_manifest(manifest)
     return run, manifest
 
@@ -190,13 +203,13 @@ def _pose_tensor(poses: np.ndarray | None, i: int, device: torch.device) -> torc
 def run_job(job: SlamJob, progress: ProgressCallback = no_progress) -> SlamSummary:
     """Run (or resume) a job to the end of the sequence, or for `stop_after` frames."""
     job = replace(job, mode=Mode(job.mode))
-    seq = Sequence(job.sequence)
+    seq = working_sequence(Sequence(job.sequence), job.cfg)
     device = resolve_device(job.cfg.system.device)
     if job.cfg.system.threads > 0:
         torch.set_num_threads(job.cfg.system.threads)
     torch.manual_seed(job.cfg.system.seed)
     bounds = torch.as_tensor(seq.bounds, dtype=torch.float32, device=device)
-    field = SceneField(job.cfg.field, bounds).to(device)
+    field = SceneField(job.cfg.field, bounds, make_generator(job.cfg.system.seed)).to(device)
     run, manifest = _open_run(job, seq, device, field)
     system = SlamSystem(job.cfg, field, seq.intrinsics, bounds,
                         make_generator(job.cfg.system.seed, device), job.mode)
