@@ -140,7 +140,7 @@ def add_depth_noise(depth: NDArray[np.floating], intrinsics: Intrinsics, rng: np
     drop |= _blob_mask(clean.shape, rng, model)
     drop |= rng.random(clean.shape) < model.speckle
     z = _lateral_jitter(clean, rng, model.lateral_px)
-    valid = z > 0
+    valid = (z > 0) & (clean > 0)  # jitter moves edges but never fills a hole
     z = z + rng.normal(0.0, 1.0, size=z.shape) * axial_sigma(z, model)
     z = quantise_depth(np.where(valid, z, 0.0), model)
     keep = valid & ~drop & (z >= model.min_range) & (z <= model.max_range)

@@ -116,3 +116,34 @@ def scatter(b: SceneBuilder, n: int, radius: tuple[float, float], region: tuple[
             placed.append((c, r))
             obstacles.append((c, r))
     return placed
+
+
+def posters(b: SceneBuilder, hx: float, hy: float, per_wall: int, z_range: tuple[float, float],
+            mats: list[int]) -> None:
+    """Thin high-contrast panels on the four inner wall faces of the room [-hx, hx] x [-hy, hy],
+    side by side (never overlapping) so that bare walls still carry texture."""
+    for axis, half, along in ((1, hy, hx), (0, hx, hy)):
+        for sign in (-1.0, 1.0):
+            cursor = -along + float(b.rng.uniform(0.2, 1.0))
+            for _ in range(per_wall):
+                w = float(b.rng.uniform(0.5, 1.4))
+                if cursor + w > along - 0.2:
+                    break
+                z0 = float(b.rng.uniform(z_range[0], z_range[1] - 0.5))
+                z1 = min(z_range[1], z0 + float(b.rng.uniform(0.4, 1.0)))
+                d0, d1 = sorted((sign * (half - 0.015), sign * (half + 0.005)))
+                lo, hi = [cursor, d0, z0], [cursor + w, d1, z1]
+                if axis == 0:  # wall at x = +-hx runs along y
+                    lo[0], lo[1], hi[0], hi[1] = d0, cursor, d1, cursor + w
+                b.add(box(tuple(lo), tuple(hi), mats[int(b.rng.integers(len(mats)))]))
+                cursor += w + float(b.rng.uniform(0.3, 1.5))
+
+
+def poster_materials(b: SceneBuilder, n: int = 4) -> list[int]:
+    """High-contrast checker and stripe materials in random saturated colours."""
+    out = []
+    for k in range(n):
+        color = tuple(float(c) for c in b.rng.uniform(0.25, 0.95, 3))
+        pattern = Pattern.CHECKER if k % 2 == 0 else Pattern.STRIPES
+        out.append(b.material(color, pattern, float(b.rng.uniform(0.12, 0.25)), 0.9))  # type: ignore[arg-type]
+    return out

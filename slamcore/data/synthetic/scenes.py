@@ -12,7 +12,8 @@ from collections.abc import Callable
 import numpy as np
 
 from slamcore.data.synthetic.layout import (
-    SINK, SceneBuilder, SceneSpec, path_discs, room, rounded_rect, scatter,
+    SINK, SceneBuilder, SceneSpec, path_discs, poster_materials, posters, room, rounded_rect,
+    scatter,
 )
 from slamcore.data.synthetic.primitives import Part, box, cylinder, ramp, yaw_about
 from slamcore.data.synthetic.texture import Pattern
@@ -57,17 +58,18 @@ def warehouse(rng: np.random.Generator) -> SceneSpec:
     """12 x 8 m hall, 4 m high, three shelving racks; the loop runs down both aisles."""
     b = SceneBuilder(rng)
     room(b, 6.0, 4.0, 4.0, 0.2,
-         walls=b.material((0.72, 0.74, 0.70), Pattern.STRIPES, 0.25, 0.35, 0.05),
+         walls=b.material((0.72, 0.74, 0.70), Pattern.STRIPES, 0.25, 0.45, 0.05),
          floor=b.material((0.55, 0.55, 0.52), Pattern.CHECKER, 1.0, 0.45, 0.05),
          ceiling=b.material((0.8, 0.8, 0.82), Pattern.NOISE, 0.6, 0.4))
+    posters(b, 6.0, 4.0, 4, (0.6, 3.2), poster_materials(b))
     frame = b.material((0.15, 0.30, 0.65), Pattern.NOISE, 0.3, 0.3, 0.05)
-    boards = b.material((0.85, 0.55, 0.15), Pattern.NOISE, 0.2, 0.4, 0.05)
-    boxes = [b.material(CARDBOARD, Pattern.NOISE, 0.15, 0.6, 0.08) for _ in range(4)]
+    boards = b.material((0.85, 0.55, 0.15), Pattern.NOISE, 0.3, 0.4, 0.05)
+    boxes = [b.material(CARDBOARD, Pattern.NOISE, 0.25, 0.6, 0.08) for _ in range(4)]
     boxes += [b.material(c, Pattern.STRIPES, 0.1, 0.5, 0.1)
               for c in ((0.2, 0.45, 0.75), (0.75, 0.25, 0.2), (0.3, 0.6, 0.3))]
     for yc in (-2.4, 0.0, 2.4):
         _rack(b, -4.0, 4.0, yc, frame, boards, boxes)
-    pallet = b.material((0.7, 0.6, 0.45), Pattern.PLANKS, 0.12, 0.5, 0.05)
+    pallet = b.material((0.7, 0.6, 0.45), Pattern.PLANKS, 0.15, 0.5, 0.05)
     for cx, cy in ((5.3, 3.3), (-5.3, -3.3), (5.3, -3.3)):
         b.add(box((cx - 0.5, cy - 0.4, -SINK), (cx + 0.5, cy + 0.4, 0.15), pallet))
         _fill_shelf(b, cx - 0.45, cx + 0.45, cy, 0.15, 0.9, boxes)
@@ -105,13 +107,14 @@ def office(rng: np.random.Generator) -> SceneSpec:
     """10 x 8 m open-plan office, 2.8 m high: a desk island, wall desks, cabinets, pillars."""
     b = SceneBuilder(rng)
     room(b, 5.0, 4.0, 2.8, 0.2,
-         walls=b.material((0.85, 0.82, 0.74), Pattern.NOISE, 0.5, 0.35, 0.05),
+         walls=b.material((0.85, 0.82, 0.74), Pattern.NOISE, 0.4, 0.5, 0.05),
          floor=b.material((0.45, 0.42, 0.5), Pattern.CHECKER, 0.5, 0.4, 0.08),
          ceiling=b.material((0.9, 0.9, 0.9), Pattern.CHECKER, 0.6, 0.2))
+    posters(b, 5.0, 4.0, 4, (0.8, 2.3), poster_materials(b))
     top = b.material((0.78, 0.66, 0.48), Pattern.PLANKS, 0.15, 0.4, 0.05)
-    legs = b.material((0.25, 0.25, 0.28), Pattern.NOISE, 0.1, 0.3)
-    screen = b.material((0.12, 0.12, 0.14), Pattern.NOISE, 0.05, 0.6)
-    seats = [b.material(c, Pattern.NOISE, 0.08, 0.5, 0.08)
+    legs = b.material((0.25, 0.25, 0.28), Pattern.NOISE, 0.2, 0.3)
+    screen = b.material((0.12, 0.12, 0.14), Pattern.NOISE, 0.15, 0.6)
+    seats = [b.material(c, Pattern.NOISE, 0.15, 0.5, 0.08)
              for c in ((0.2, 0.3, 0.6), (0.6, 0.2, 0.2), (0.25, 0.5, 0.3))]
     for cx in (-1.95, -0.7, 0.7, 1.95):
         for side in (-1.0, 1.0):

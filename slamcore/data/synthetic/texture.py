@@ -71,11 +71,14 @@ def value_noise(u: F32, v: F32, salt: int) -> F32:
 
 
 def fbm(u: F32, v: F32, salt: int) -> F32:
-    """Four octaves of value noise, mean about 0.5. Shape: (N,) -> (N,) in [0, 1)."""
-    out = 0.4 * value_noise(u, v, salt)
-    out += 0.25 * value_noise(2.31 * u + 17.3, 2.31 * v + 5.1, salt + 1)
-    out += 0.2 * value_noise(5.17 * u + 3.7, 5.17 * v + 29.9, salt + 2)
-    out += 0.15 * value_noise(11.3 * u + 41.1, 11.3 * v + 8.3, salt + 3)
+    """Three octaves of value noise (wavelengths 1, 1/2.1, 1/4.4), mean about 0.5.
+
+    Shape: (N,) -> (N,) in [0, 1). Kept low-frequency so that single-sample rendering does
+    not alias at the working resolutions.
+    """
+    out = 0.5 * value_noise(u, v, salt)
+    out += 0.3 * value_noise(2.1 * u + 17.3, 2.1 * v + 5.1, salt + 1)
+    out += 0.2 * value_noise(4.4 * u + 3.7, 4.4 * v + 29.9, salt + 2)
     return out
 
 
@@ -100,7 +103,7 @@ def _pattern_value(kind: Pattern, u: F32, v: F32, noise: F32) -> F32:
         return 0.6 * soft + 0.4 * noise
     if kind == Pattern.PLANKS:
         row = np.floor(v)
-        grain = value_noise(0.25 * u + 7.0 * row, 6.0 * v, 11)
+        grain = value_noise(0.25 * u + 7.0 * row, 3.0 * v, 11)
         seam = np.clip(np.abs(v - row - 0.5) * 2 - 0.9, 0.0, None) * 10  # dark seams
         return np.clip(0.5 * grain + 0.5 * noise - 0.5 * seam, 0.0, 1.0)
     return noise
@@ -115,7 +118,7 @@ def albedo(points: NDArray[np.floating], normals: F64, material_ids: NDArray[np.
         sel = material_ids == mid
         mat = materials[int(mid)]
         u, v = u_all[sel] / np.float32(mat.scale), v_all[sel] / np.float32(mat.scale)
-        t = _pattern_value(mat.pattern, u, v, fbm(1.7 * u, 1.7 * v, mat.salt))
+        t = _pattern_value(mat.pattern, u, v, fbm(u, v, mat.salt))
         gain = 1.0 - mat.contrast / 2 + mat.contrast * t
         out[sel] = np.clip(np.asarray(mat.color, dtype=np.float32) * gain[:, None], 0.0, 1.0)
     return out
