@@ -15,6 +15,7 @@ Convention: depth float32 metres along the optical axis, 0 = invalid; rgb float3
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import torch
@@ -66,14 +67,17 @@ def quantise_depth(z: F64, model: DepthNoiseModel = DepthNoiseModel()) -> F64:
     return out
 
 
-def image_directions(intr: Intrinsics) -> F64:
-    """Camera-frame z = 1 directions through every pixel centre, row-major.
+@lru_cache(maxsize=4)
+def image_directions(intr: Intrinsics) -> F32:
+    """Camera-frame z = 1 directions through every pixel centre, row-major (cached, read-only).
 
-    Shape: -> (H*W, 3) float64. Convention: OpenCV camera axes (see geometry.rays).
+    Shape: -> (H*W, 3) float32. Convention: OpenCV camera axes (see geometry.rays).
     """
     v, u = torch.meshgrid(torch.arange(intr.height, dtype=torch.float64),
                           torch.arange(intr.width, dtype=torch.float64), indexing="ij")
-    return pixel_directions(intr, u.reshape(-1), v.reshape(-1)).numpy()
+    out = pixel_directions(intr, u.reshape(-1), v.reshape(-1)).numpy().astype(np.float32)
+    out.setflags(write=False)
+    return out
 
 
 def grazing_angle(depth: F64, intr: Intrinsics) -> F64:
@@ -84,7 +88,7 @@ def grazing_angle(depth: F64, intr: Intrinsics) -> F64:
     Shape: (H, W) -> (H, W).
     """
     rays = image_directions(intr).reshape(depth.shape + (3,))
-    pts = rays * depth[..., None]
+    pts = rays * depth.astype(np.float32)[..., None]
     du = np.zeros_like(pts)
     dv = np.zeros_like(pts)
     du[:, 1:-1] = pts[:, 2:] - pts[:, :-2]
@@ -141,7 +145,7 @@ def add_depth_noise(depth: NDArray[np.floating], intrinsics: Intrinsics, rng: np
     drop |= rng.random(clean.shape) < model.speckle
     z = _lateral_jitter(clean, rng, model.lateral_px)
     valid = (z > 0) & (clean > 0)  # jitter moves edges but never fills a hole
-    z = z + rng.normal(0.0, 1.0, size=z.shape) * axial_sigma(z, model)
+    z = z + rng.standard_normal(size=z.shape, dtype=np.float32) * axial_sigma(z, model)
     z = quantise_depth(np.where(valid, z, 0.0), model)
     keep = valid & ~drop & (z >= model.min_range) & (z <= model.max_range)
     return np.where(keep, z, 0.0).astype(np.float32)
@@ -157,10 +161,11 @@ def jitter_color(rgb: NDArray[np.floating], rng: np.random.Generator) -> F32:
     gamma = float(np.exp(rng.normal(0.0, 0.04)))
     slope = rng.normal(0.0, 0.04, size=2)
     vignette = float(rng.uniform(0.0, 0.12))
-    yy, xx = np.mgrid[0:h, 0:w]
-    xn, yn = (xx - (w - 1) / 2) / (w / 2), (yy - (h - 1) / 2) / (h / 2)
+    xn = ((np.arange(w, dtype=np.float32) - (w - 1) / 2) / (w / 2))[None, :]
+    yn = ((np.arange(h, dtype=np.float32) - (h - 1) / 2) / (h / 2))[:, None]
     light = (1.0 + slope[0] * xn + slope[1] * yn) * (1.0 - vignette * (xn**2 + yn**2) / 2)
-    out = np.clip(rgb.astype(np.float64), 0.0, 1.0) ** gamma * gain * light[..., None]
-    sigma = np.sqrt(4e-4 * np.clip(out, 0.0, None) + 0.004**2)
-    out = out + rng.normal(0.0, 1.0, size=out.shape) * sigma
+    out = np.clip(rgb.astype(np.float32), 0.0, 1.0) ** np.float32(gamma)
+    out *= (gain.astype(np.float32) * light[..., None].astype(np.float32))
+    sigma = np.sqrt(4e-4 * out + 0.004**2)
+    out += rng.standard_normal(size=out.shape, dtype=np.float32) * sigma
     return np.clip(out, 0.0, 1.0).astype(np.float32)

@@ -55,16 +55,13 @@ class MeshRenderer:
         """Unsigned distance of points to the scene surface. Shape: (N, 3) -> (N,)."""
         return self.scene.compute_distance(o3c.Tensor(points.astype(np.float32))).numpy()
 
-    def render(self, c2w: F64, intr: Intrinsics, dirs_cam: F64 | None = None
-               ) -> tuple[F32, F32]:
+    def render(self, c2w: F64, intr: Intrinsics) -> tuple[F32, F32]:
         """Colour and depth seen from `c2w`.
 
-        Shape: c2w (4, 4); dirs_cam (H*W, 3) from `image_directions` (computed when None)
-        -> rgb (H, W, 3) float32 in [0, 1], depth (H, W) float32 metres.
+        Shape: c2w (4, 4) -> rgb (H, W, 3) float32 in [0, 1], depth (H, W) float32 metres.
         """
-        dirs_cam = image_directions(intr) if dirs_cam is None else dirs_cam
         # einsum: numpy's matmul is ~10x slower for an (N, 3) x (3, 3) product
-        dirs = np.einsum("nj,ij->ni", dirs_cam.astype(np.float32), c2w[:3, :3].astype(np.float32))
+        dirs = np.einsum("nj,ij->ni", image_directions(intr), c2w[:3, :3].astype(np.float32))
         origin = c2w[:3, 3].astype(np.float32)
         t, prim = self.cast(origin, dirs)
         hit = prim >= 0

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.data.frame import Frame
-from slamcore.data.noise import add_depth_noise, image_directions, jitter_color
+from slamcore.data.noise import add_depth_noise, jitter_color
 from slamcore.data.synthetic.layout import SceneSpec
 from slamcore.data.synthetic.primitives import assemble, face_normals
 from slamcore.data.synthetic.render import MeshRenderer
@@ -120,11 +120,10 @@ def generate_sequence(scene: str, n_frames: int, seed: int, noise: bool, width: 
                        np.random.default_rng([seed, 2]))
     _check_clearance(renderer, poses, scene, seed)
     intr = default_intrinsics(width, height)
-    dirs_cam = image_directions(intr).astype(np.float32)
     noise_rng = np.random.default_rng([seed, 1])
     frames: list[Frame] = []
     for k, pose in enumerate(poses):
-        rgb, depth = renderer.render(pose, intr, dirs_cam)
+        rgb, depth = renderer.render(pose, intr)
         if noise:
             depth = add_depth_noise(depth, intr, noise_rng)
             rgb = jitter_color(rgb, noise_rng)

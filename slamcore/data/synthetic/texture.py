@@ -114,7 +114,7 @@ def albedo(points: NDArray[np.floating], normals: F64, material_ids: NDArray[np.
     """Unshaded colour of surface points. Shape: (N, 3), (N, 3), (N,) -> (N, 3) in [0, 1]."""
     out = np.empty((len(points), 3), dtype=np.float32)
     u_all, v_all = surface_uv(points, normals)
-    for mid in np.unique(material_ids):
+    for mid in np.flatnonzero(np.bincount(material_ids, minlength=len(materials))):
         sel = material_ids == mid
         mat = materials[int(mid)]
         u, v = u_all[sel] / np.float32(mat.scale), v_all[sel] / np.float32(mat.scale)
