@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,7 +28,7 @@ BOUNDS = torch.tensor([[-3.0, -3.0, -1.5], [3.0, 3.0, 1.5]])
 
 @dataclass(frozen=True)
 class Timing:
-    """Median seconds per iteration of the whole field, of the encodings and of the MLPs."""
+    """Best seconds per iteration of the whole field, of the encodings and of the MLPs."""
 
     backend: str
     total_s: float
@@ -37,7 +36,9 @@ class Timing:
     mlp_s: float
 
 
-def median_time(step: Callable[[], None], repeats: int, warmup: int = 2) -> float:
+def best_time(step: Callable[[], None], repeats: int, warmup: int = 2) -> float:
+    """Fastest of `repeats` wall-clock runs after `warmup` (the machine is shared: the best
+    run is the one least disturbed)."""
     for _ in range(warmup):
         step()
     times = []
@@ -45,7 +46,7 @@ def median_time(step: Callable[[], None], repeats: int, warmup: int = 2) -> floa
         start = time.perf_counter()
         step()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return min(times)
 
 
 def measure(backend: str, cfg: FieldConfig, points: torch.Tensor, device: torch.device,
@@ -62,12 +63,10 @@ def measure(backend: str, cfg: FieldConfig, points: torch.Tensor, device: torch.
         (sample.sdf.sum() + sample.color.sum()).backward()
 
     def encodings() -> None:
-        unit = field.grid.normalize(pts)
-        feats = torch.cat((field.grid.encode_unit(unit), field.blob.encode_unit(unit)), -1)
-        feats.sum().backward()
+        field._encode(pts).both.sum().backward()  # what query() runs (fused when cpp)
 
     n_grid = field.grid.out_dim
-    enc = torch.cat((field.grid(pts), field.blob(pts)), -1).detach()
+    enc = field._encode(pts).both.detach()
 
     def mlps() -> None:
         x = enc.clone().requires_grad_(True)
@@ -76,8 +75,8 @@ def measure(backend: str, cfg: FieldConfig, points: torch.Tensor, device: torch.
             rgb = field.color_net(torch.cat((x[:, n_grid:], head[:, 1:]), -1))
         (head[:, 0].float().sum() + torch.sigmoid(rgb.float()).sum()).backward()
 
-    return Timing(backend, median_time(whole, repeats), median_time(encodings, repeats),
-                  median_time(mlps, repeats))
+    return Timing(backend, best_time(whole, repeats), best_time(encodings, repeats),
+                  best_time(mlps, repeats))
 
 
 def main() -> None:
@@ -85,26 +84,32 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--points", type=int, default=65536)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--bf16", action="store_true", help="bf16 autocast on the MLPs")
+    parser.add_argument("--bf16", action="store_true", help="also time bf16 autocast MLPs")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    cfg = FieldConfig(encoding=EncodingConfig(), mlp_bf16=args.bf16)
+    cfg = FieldConfig(encoding=EncodingConfig())
     gen = torch.Generator().manual_seed(1)
     points = BOUNDS[0] + torch.rand(args.points, 3, generator=gen) * (BOUNDS[1] - BOUNDS[0])
-    runs: list[tuple[str, torch.device]] = [("torch", torch.device("cpu"))]
+    cpu = torch.device("cpu")
+    runs: list[tuple[str, torch.device, bool]] = [("torch", cpu, False)]
     if cpp_available():
-        runs.append(("cpp", torch.device("cpu")))
+        runs.append(("cpp", cpu, False))
+        if args.bf16:
+            runs.append(("cpp", cpu, True))
     if tcnn_importable():
-        runs.append(("tcnn", torch.device(torch.accelerator.current_accelerator() or "cpu")))
-    print(f"{args.points} points, {args.threads} threads, field {cfg.encoding.n_levels} levels x "
-          f"2^{cfg.encoding.log2_table_size}, MLPs {'bf16' if args.bf16 else 'fp32'}")
-    print(f"{'backend':8s} {'points/s':>12s} {'ms/iter':>9s} {'encoding':>9s} {'MLPs':>7s}")
+        runs.append(("tcnn", torch.device(torch.accelerator.current_accelerator() or "cpu"), False))
+    print(f"{args.points} points, {args.threads} threads, hash grid {cfg.encoding.n_levels} levels x "
+          f"2^{cfg.encoding.log2_table_size} + one-blob {cfg.encoding.oneblob_bins}, SDF and colour "
+          f"MLPs (hidden 32, 2 layers); forward + backward to parameters and points; best of "
+          f"{args.repeats}")
+    print(f"{'backend':10s} {'points/s':>12s} {'ms/iter':>9s} {'encoding':>9s} {'MLPs':>7s}")
     results = {}
-    for backend, device in runs:
-        t = measure(backend, cfg, points, device, args.repeats)
-        results[backend] = t
+    for backend, device, bf16 in runs:
+        t = measure(backend, dataclasses.replace(cfg, mlp_bf16=bf16), points, device, args.repeats)
+        name = backend + ("+bf16" if bf16 else "")
+        results[name] = t
         share = t.encoding_s / (t.encoding_s + t.mlp_s)
-        print(f"{backend:8s} {args.points / t.total_s:12,.0f} {t.total_s * 1e3:9.1f} "
+        print(f"{name:10s} {args.points / t.total_s:12,.0f} {t.total_s * 1e3:9.1f} "
               f"{share:8.0%} {1 - share:7.0%}")
     if "cpp" in results:
         ratio = results["torch"].total_s / results["cpp"].total_s

@@ -176,3 +176,32 @@ def oneblob_cpp(unit: Tensor, bins: int) -> Tensor:
     Shape: (N, D) in [0, 1] -> (N, D * bins).
     """
     return _OneBlobFunction.apply(unit.contiguous(), bins)
+
+
+class _EncodeFunction(torch.autograd.Function):
+    """Autograd wrapper of the fused [hash grid | one-blob] kernel."""
+
+    @staticmethod
+    def forward(ctx: FunctionCtx, unit: Tensor, table: Tensor, levels: Tensor,  # type: ignore[override]
+                mask: int, bins: int) -> Tensor:
+        ctx.save_for_backward(unit, table, levels)
+        ctx.mask, ctx.bins = mask, bins  # type: ignore[attr-defined]
+        return load_extension().encode_forward(unit, table, levels, mask, bins)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: FunctionCtx, grad: Tensor) -> tuple[Tensor | None, ...]:  # type: ignore[override]
+        unit, table, levels = ctx.saved_tensors  # type: ignore[attr-defined]
+        need_unit, need_table = ctx.needs_input_grad[0], ctx.needs_input_grad[1]  # type: ignore[attr-defined]
+        grad_table, grad_unit = load_extension().encode_backward(
+            grad, unit, table, levels, ctx.mask, ctx.bins, need_table, need_unit)  # type: ignore[attr-defined]
+        return grad_unit, grad_table, None, None, None
+
+
+def encode_cpp(unit: Tensor, table: Tensor, levels: Tensor, mask: int, bins: int) -> Tensor:
+    """Hash grid and one-blob in one kernel call, side by side (saves a concatenation).
+
+    Shape: unit (N, 3) in [0, 1], table (rows, F), levels (L, 3) -> (N, L*F + 3*bins).
+    """
+    unit = unit.to(table.dtype).contiguous()
+    return _EncodeFunction.apply(unit, table.contiguous(), levels, mask, bins)

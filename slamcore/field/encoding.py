@@ -113,7 +113,11 @@ class OneBlob(Encoding):
         self.bins = int(bins)
         self.out_dim = 3 * self.bins
 
+    def resolve_backend(self, unit: Tensor) -> str:
+        """"cpp" or "torch" for these points (see backend_cpp.cpp_or_torch)."""
+        return cpp_or_torch(self.backend, unit.device)
+
     def encode_unit(self, unit: Tensor) -> Tensor:
-        if cpp_or_torch(self.backend, unit.device) == "cpp":
+        if self.resolve_backend(unit) == "cpp":
             return oneblob_cpp(unit, self.bins)
         return oneblob(unit, self.bins)

@@ -14,6 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from slamcore.config.sections import FieldConfig
+from slamcore.field.backend_cpp import encode_cpp
 from slamcore.field.decoders import color_decoder, sdf_decoder
 from slamcore.field.encoding import OneBlob
 from slamcore.field.hashgrid import HashGrid
@@ -57,10 +58,14 @@ class FieldDescription:
 
 @dataclass(frozen=True)
 class _Encoded:
-    """Shape: grid (N, L*F), blob (N, 3*bins)."""
+    """Shape: both (N, L*F + 3*bins): [hash features | one-blob]; `split` = L*F."""
 
-    grid: Tensor
-    blob: Tensor
+    both: Tensor
+    split: int
+
+    @property
+    def blob(self) -> Tensor:
+        return self.both[:, self.split:]
 
 
 class SceneField(nn.Module):
@@ -87,23 +92,36 @@ class SceneField(nn.Module):
         return torch.autocast(device_type=points.device.type, dtype=torch.bfloat16)
 
     def _encode(self, points: Tensor) -> _Encoded:
+        """Both encodings of points normalised once; fused in one kernel when both run cpp."""
         unit = self.grid.normalize(points.to(self._dtype()))
-        return _Encoded(self.grid.encode_unit(unit), self.blob.encode_unit(unit))
+        table = self.grid.table
+        fused = (table is not None and self.grid.resolve_backend(unit) == "cpp"
+                 and self.blob.resolve_backend(unit) == "cpp")
+        if fused:
+            assert table is not None
+            levels: Tensor = self.grid.levels  # type: ignore[assignment]
+            both = encode_cpp(unit, table, levels, self.grid.layout.table_size - 1,
+                              self.blob.bins)
+            return _Encoded(both, self.grid.out_dim)
+        return _Encoded(torch.cat((self.grid.encode_unit(unit), self.blob.encode_unit(unit)), -1),
+                        self.grid.out_dim)
 
     def _sdf_head(self, enc: _Encoded, out_dtype: torch.dtype) -> Tensor:
         """Shape: -> (N, 1 + geo) with column 0 the SDF in truncation units."""
-        with self._mlp_context(enc.grid):
-            out = self.sdf_net(torch.cat((enc.grid, enc.blob), dim=-1))
+        with self._mlp_context(enc.both):
+            out = self.sdf_net(enc.both)
         return out.to(out_dtype)
 
     def query(self, points: Tensor) -> FieldSample:
         """Shape: points (N, 3) -> FieldSample(sdf (N,) metres, color (N, 3) in [0, 1])."""
         enc = self._encode(points)
         head = self._sdf_head(enc, points.dtype)
-        with self._mlp_context(enc.blob):
-            logits = self.color_net(torch.cat((enc.blob, head[:, 1:].to(enc.blob.dtype)), dim=-1))
+        # split (one backward concatenation) rather than two slices (two zero-filled copies)
+        raw, geo = head.split((1, head.shape[1] - 1), dim=-1)
+        with self._mlp_context(enc.both):
+            logits = self.color_net(torch.cat((enc.blob, geo.to(enc.both.dtype)), dim=-1))
         color = torch.sigmoid(logits.to(points.dtype))
-        return FieldSample(sdf=head[:, 0] * self.cfg.truncation, color=color)
+        return FieldSample(sdf=raw.squeeze(-1) * self.cfg.truncation, color=color)
 
     def sdf(self, points: Tensor) -> Tensor:
         """SDF alone (no colour decoder). Shape: (N, 3) -> (N,). Convention: metres."""

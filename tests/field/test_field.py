@@ -97,9 +97,18 @@ def test_bf16_mlps_stay_close() -> None:
 def test_backends_give_the_same_field(backend: str) -> None:
     pts = _points().double()
     ref, other = _field("torch").double(), _field(backend).double()
-    a, b = ref.query(pts), other.query(pts)
+    grads = []
+    for field in (ref, other):
+        p = pts.clone().requires_grad_()
+        sample = field.query(p)
+        loss = (sample.sdf * torch.linspace(-1, 1, 64, dtype=torch.float64)).sum() + sample.color.square().sum()
+        params = [p, *field.parameter_groups().grid, *field.parameter_groups().decoder]
+        grads.append((sample, torch.autograd.grad(loss, params)))
+    (a, ga), (b, gb) = grads
     torch.testing.assert_close(b.sdf, a.sdf, rtol=0, atol=1e-12)
     torch.testing.assert_close(b.color, a.color, rtol=0, atol=1e-12)
+    for x, y in zip(gb, ga):  # points, table, decoder weights (fused cpp encode vs torch)
+        torch.testing.assert_close(x, y, rtol=1e-10, atol=1e-10)
 
 
 def test_default_config_builds() -> None:
