@@ -4,8 +4,8 @@ Depth (structured light, after Nguyen, Izadi & Lovell 2012 and Khoshelham & Elbe
 lateral jitter of ~0.5 px (edges fray), axial Gaussian noise with
 sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 metres, quantisation of the disparity
 d = b f / z to 1/8 pixel (b = 7.5 cm, f = 580 px: the sensor's own, whatever the image size),
-dropout at grazing angles (rising from 78 to 89 degrees) and depth edges, random blob holes and speckle, and the range limits
-[0.4, 10] m. Colour: per-frame exposure, white balance, gamma and a smooth illumination
+dropout at grazing angles (rising from 78 to 89 degrees) and depth edges, random blob holes
+and speckle, and the range limits [0.4, 10] m. Colour: per-frame exposure, white balance, gamma and a smooth illumination
 gradient with vignetting, then shot + read noise.
 
 Both functions are pure: the same input and generator state give the same bytes.

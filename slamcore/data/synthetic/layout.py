@@ -143,7 +143,8 @@ def poster_materials(b: SceneBuilder, n: int = 4) -> list[int]:
     """High-contrast checker and stripe materials in random saturated colours."""
     out = []
     for k in range(n):
-        color = tuple(float(c) for c in b.rng.uniform(0.25, 0.95, 3))
+        c = b.rng.uniform(0.25, 0.95, 3)
         pattern = Pattern.CHECKER if k % 2 == 0 else Pattern.STRIPES
-        out.append(b.material(color, pattern, float(b.rng.uniform(0.12, 0.25)), 0.9))  # type: ignore[arg-type]
+        out.append(b.material((float(c[0]), float(c[1]), float(c[2])), pattern,
+                              float(b.rng.uniform(0.12, 0.25)), 0.9))
     return out

@@ -75,7 +75,8 @@ def cylinder(centre_xy: tuple[float, float], z0: float, z1: float, radius: float
     i = np.arange(segments)
     j = (i + 1) % segments
     cb, ct = 2 * segments, 2 * segments + 1
-    side = np.concatenate([np.stack([i, j, j + segments], 1), np.stack([i, j + segments, i + segments], 1)])
+    side = np.concatenate([np.stack([i, j, j + segments], 1),
+                           np.stack([i, j + segments, i + segments], 1)])
     caps = np.concatenate([np.stack([np.full(segments, cb), j, i], 1),
                            np.stack([np.full(segments, ct), i + segments, j + segments], 1)])
     return Part(verts, np.concatenate([side, caps]).astype(np.int64), material)

@@ -146,7 +146,8 @@ def yard(rng: np.random.Generator) -> SceneSpec:
     b.add(box((-3.0, -1.2, -SINK), (3.0, 1.2, 2.6), steel[int(rng.integers(3))]))
     b.add(box((-3.0, 4.6, -SINK), (3.0, 6.0, 2.6), steel[int(rng.integers(3))]))
     way = rounded_rect(4.6, 3.1, 1.5) + rng.uniform(-0.04, 0.04, size=(1, 2))
-    taken = path_discs(way) + [(np.array([x, y]), 1.6) for x in (-2.0, 0.0, 2.0) for y in (0.0, 5.3)]
+    containers = [(np.array([x, y]), 1.6) for x in (-2.0, 0.0, 2.0) for y in (0.0, 5.3)]
+    taken = path_discs(way) + containers
     wood = b.material((0.66, 0.5, 0.3), Pattern.PLANKS, 0.15, 0.5, 0.06)
     for c, r in scatter(b, 3, (0.7, 0.9), (-6.4, -6.4, 6.4, 6.4), taken, 0.6):
         yaw = float(rng.uniform(0, 2 * np.pi))

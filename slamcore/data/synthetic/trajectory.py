@@ -46,7 +46,10 @@ class LoopPath:
     length: float
 
     def at(self, s: F64) -> tuple[F64, F64, F64]:
-        """Position (N, 2), unit tangent (N, 2) and signed curvature (N,) at arc lengths `s` (N,)."""
+        """Position, unit tangent and signed curvature at arc lengths `s`.
+
+        Shape: s (N,) -> (N, 2), (N, 2), (N,).
+        """
         p = np.interp(np.mod(s, self.length), self.arc, self.params)
         d1, d2 = self.spline(p, 1), self.spline(p, 2)
         speed = np.linalg.norm(d1, axis=1)
