@@ -201,8 +201,18 @@ def _pose_tensor(poses: np.ndarray | None, i: int, device: torch.device) -> torc
 
 
 def run_job(job: SlamJob, progress: ProgressCallback = no_progress) -> SlamSummary:
-    """Run (or resume) a job to the end of the sequence, or for `stop_after` frames."""
-    job = replace(job, mode=Mode(job.mode))
+    """Run (or resume) a job to the end of the sequence, or for `stop_after` frames.
+
+    `system.threads` > 0 sets torch's thread count for the job (restored afterwards); with
+    one thread a resumed run is bit-identical to an uninterrupted one."""
+    threads = torch.get_num_threads()
+    try:
+        return _run_job(replace(job, mode=Mode(job.mode)), progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
     seq = working_sequence(Sequence(job.sequence), job.cfg)
     device = resolve_device(job.cfg.system.device)
     if job.cfg.system.threads > 0:

@@ -1,0 +1,80 @@
+"""`slam run` end to end on a tiny synthetic sequence: run folder contents, exact resume,
+incompatible resumes, and map -> track."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slamcore.config import build_config
+from slamcore.errors import ConfigError, RunFolderError
+from slamcore.formats.trajectory import read_tum
+from slamcore.workflows.mesh import mesh_run
+from slamcore.workflows.slam import SlamJob, run_job
+
+
+def _cfg(**kw):  # type: ignore[no-untyped-def]
+    return build_config("tiny", **kw)
+
+
+def test_run_writes_a_complete_run_folder(tiny_sequence: Path, tmp_path: Path) -> None:
+    summary = run_job(SlamJob(tiny_sequence, tmp_path / "run", _cfg(), "slam"))
+    run = tmp_path / "run"
+    assert summary.finished and summary.frames == 12
+    for name in ("manifest.json", "poses.tum", "field.pt", "state.pt", "keyframes.npz",
+                 "timing.json"):
+        assert (run / name).is_file(), name
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["progress"]["finished"] and "run" in manifest["progress"]["stages_done"]
+    assert manifest["config"]["field"]["decoder"]["name"] == "relu"
+    traj = read_tum(run / "poses.tum")
+    assert len(traj) == 12
+    assert summary.ate_rmse_m is not None and summary.ate_rmse_m < 0.5
+    mesh = mesh_run(run, voxel=0.2)
+    assert mesh.faces > 0 and mesh.path.is_file()
+
+
+def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path) -> None:
+    # One thread: multi-threaded CPU kernels may reduce in another order after a resume
+    # (measured: last-bit differences that tracking amplifies to ~1 mm over 10 frames).
+    cfg = _cfg(decoder="swish-selu-mish", overrides=["system.threads=1"])
+    full = run_job(SlamJob(tiny_sequence, tmp_path / "full", cfg, "slam"))
+    part = tmp_path / "part"
+    first = run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=7))
+    assert not first.finished
+    # a kill after the last checkpoint loses the frames since; resume redoes them
+    rest = run_job(SlamJob(tiny_sequence, part, cfg, "slam"))
+    assert rest.finished and full.finished
+    a = read_tum(tmp_path / "full" / "poses.tum")
+    b = read_tum(part / "poses.tum")
+    assert np.array_equal(a.timestamps, b.timestamps)
+    assert np.array_equal(a.poses, b.poses)
+
+
+def test_resume_refuses_another_decoder_or_sequence(tiny_sequence: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run_job(SlamJob(tiny_sequence, run, _cfg(), "slam", stop_after=2))
+    with pytest.raises(ConfigError, match="different 'field'"):
+        run_job(SlamJob(tiny_sequence, run, _cfg(decoder="mish"), "slam"))
+    other = tmp_path / "other"
+    shutil.copytree(tiny_sequence, other)
+    meta = json.loads((other / "sequence.json").read_text())
+    meta["name"] = "changed"
+    (other / "sequence.json").write_text(json.dumps(meta))
+    with pytest.raises(RunFolderError, match="another sequence"):
+        run_job(SlamJob(other, run, _cfg(), "slam"))
+
+
+def test_map_then_track_against_the_mapped_field(tiny_sequence: Path, tmp_path: Path) -> None:
+    run = tmp_path / "mapped"
+    mapped = run_job(SlamJob(tiny_sequence, run, _cfg(), "map"))
+    assert mapped.finished and mapped.ate_rmse_m is not None and mapped.ate_rmse_m < 1e-6
+    tracked = run_job(SlamJob(tiny_sequence, run, _cfg(), "track"))
+    assert tracked.finished and tracked.ate_rmse_m is not None and tracked.ate_rmse_m < 0.5
+    with pytest.raises(RunFolderError, match="no field"):
+        run_job(SlamJob(tiny_sequence, tmp_path / "empty", _cfg(), "track"))
