@@ -98,18 +98,27 @@ def grid_layout(cfg: EncodingConfig, longest_extent: float) -> GridLayout:
 
 def corner_indices(cells: Tensor, resolutions: Tensor, dense: Tensor, offsets: Tensor,
                    table_size: int) -> Tensor:
-    """Table rows of integer vertices, dense or hashed per level.
+    """Table rows of the 8 corners of cells, dense or hashed per level.
 
-    Shape: cells (..., L, 3) int64 vertex coordinates; resolutions/dense/offsets (L,) -> (..., L).
+    Shape: cells (N, L, 3) int64 lower corners; resolutions/dense/offsets (L,) -> (N, L, 8),
+    corner k = (k & 1, (k >> 1) & 1, k >> 2) along (x, y, z).
     """
-    x, y, z = cells.unbind(-1)
-    stride = resolutions + 1
-    dense_rows = x + y * stride + z * stride * stride
-    hashed_rows = (x * PRIMES[0] ^ y * PRIMES[1] ^ z * PRIMES[2]) & (table_size - 1)
-    return torch.where(dense, dense_rows, hashed_rows) + offsets
+    step = torch.arange(2, device=cells.device)
+    x, y, z = (cells[..., d, None] + step for d in range(3))  # each (N, L, 2)
+    stride = (resolutions + 1)[:, None]
+    dense_rows = (x[..., None, None, :] + (y * stride)[..., None, :, None]
+                  + (z * stride * stride)[..., :, None, None])
+    hashed_rows = (x[..., None, None, :] * PRIMES[0] ^ (y * PRIMES[1])[..., None, :, None]
+                   ^ (z * PRIMES[2])[..., :, None, None]) & (table_size - 1)
+    rows = torch.where(dense[:, None, None, None], dense_rows, hashed_rows)
+    return rows.flatten(-3) + offsets[:, None]
 
 
-_CORNERS = torch.tensor([[k & 1, (k >> 1) & 1, k >> 2] for k in range(8)], dtype=torch.int64)
+def corner_weights(frac: Tensor) -> Tensor:
+    """Trilinear weights of the 8 corners. Shape: (N, L, 3) -> (N, L, 8), corner order as above."""
+    w = torch.stack((1 - frac, frac), dim=-1)  # (N, L, 3, 2)
+    wx, wy, wz = w.unbind(-2)
+    return (wz[..., :, None, None] * wy[..., None, :, None] * wx[..., None, None, :]).flatten(-3)
 
 
 def hashgrid_torch(unit: Tensor, table: Tensor, levels: Tensor, table_size: int) -> Tensor:
@@ -118,19 +127,14 @@ def hashgrid_torch(unit: Tensor, table: Tensor, levels: Tensor, table_size: int)
     Shape: unit (N, 3) in [0, 1], table (rows, F), levels (L, 3) int64 of (resolution, row
     offset, dense flag) on the table's device -> (N, L*F).
     """
-    device = table.device
     res, offsets, dense = levels[:, 0], levels[:, 1], levels[:, 2].bool()
     pos = unit.to(table.dtype).unsqueeze(1) * res.to(table.dtype).unsqueeze(-1)  # (N, L, 3)
     cell = torch.minimum(pos.detach().floor().long().clamp_min(0), (res - 1).unsqueeze(-1))
     frac = pos - cell.to(pos.dtype)
-    corners = _CORNERS.to(device)
-    rows = corner_indices(cell.unsqueeze(2) + corners, res.unsqueeze(-1), dense.unsqueeze(-1),
-                          offsets.unsqueeze(-1), table_size)  # (N, L, 8)
-    bits = corners.to(pos.dtype)  # (8, 3)
-    f = frac.unsqueeze(2)  # (N, L, 1, 3)
-    weights = (bits * f + (1 - bits) * (1 - f)).prod(-1)  # (N, L, 8)
-    feats = table[rows]  # (N, L, 8, F)
-    return (weights.unsqueeze(-1) * feats).sum(2).reshape(unit.shape[0], -1)
+    rows = corner_indices(cell, res, dense, offsets, table_size)  # (N, L, 8)
+    # index_select: its backward is index_add_, much faster on CPU than indexing's index_put_
+    feats = table.index_select(0, rows.reshape(-1)).view(*rows.shape, table.shape[1])
+    return (corner_weights(frac).unsqueeze(-1) * feats).sum(2).reshape(unit.shape[0], -1)
 
 
 class HashGrid(Encoding):
