@@ -10,8 +10,10 @@ interpolation of the 8 corners of the point's cell.
 
 Backends (`EncodingConfig.backend`): `torch` (pure PyTorch reference, any device, autograd),
 `cpp` (fused C++/OpenMP CPU kernel, see backend_cpp), `tcnn` (tiny-cuda-nn, GPU, own parameter
-layout), `auto` = tcnn when importable and the input is on a GPU, else cpp for CPU input when
-it builds, else torch. Points outside the bound are clamped (see encoding.py).
+layout). `auto`: tcnn when `tinycudann` imports (it only does on a CUDA machine; the choice is
+made at construction because tcnn owns its parameters, and CPU input is then an error), else
+per call cpp for CPU input when the kernel builds, else torch (GPU input, or no compiler).
+Points outside the bound are clamped (see encoding.py).
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ def hashgrid_torch(unit: Tensor, table: Tensor, levels: Tensor, table_size: int)
     rows = corner_indices(cell, res, dense, offsets, table_size)  # (N, L, 8)
     # index_select: its backward is index_add_, much faster on CPU than indexing's index_put_
     feats = table.index_select(0, rows.reshape(-1)).view(*rows.shape, table.shape[1])
-    return (corner_weights(frac).unsqueeze(-1) * feats).sum(2).reshape(unit.shape[0], -1)
+    return (corner_weights(frac).unsqueeze(-1) * feats).sum(2).flatten(1)
 
 
 class HashGrid(Encoding):

@@ -113,10 +113,11 @@ def _parity_points(grid: HashGrid) -> torch.Tensor:
     return lower + torch.cat(unit) * extent
 
 
+@pytest.mark.parametrize("n_features", [2, 3])
 @pytest.mark.parametrize("backend", available_backends())
-def test_backend_parity_float64(backend: str) -> None:
-    cfg = EncodingConfig(n_levels=6, base_resolution=4, voxel_size=0.05, log2_table_size=10,
-                         init_scale=1.0)
+def test_backend_parity_float64(backend: str, n_features: int) -> None:
+    cfg = EncodingConfig(n_levels=6, n_features=n_features, base_resolution=4, voxel_size=0.05,
+                         log2_table_size=10, init_scale=1.0)
     bounds = torch.tensor([[-1.0, 0.0, -0.5], [2.0, 1.5, 1.0]])
     grids = {name: HashGrid(dataclasses.replace(cfg, backend=name), bounds,
                             generator=torch.Generator().manual_seed(6)).double()
@@ -176,3 +177,18 @@ def test_gradcheck_cpp_kernel(cpp_extension: object) -> None:
     assert torch.autograd.gradcheck(
         lambda u, t: hashgrid_cpp(u, t, levels, layout.table_size - 1),
         (unit.requires_grad_(), table))
+
+
+@pytest.mark.parametrize("backend", available_backends())
+@pytest.mark.parametrize("n", [0, 1, 257])
+def test_backend_odd_batch_sizes(backend: str, n: int) -> None:
+    cfg = EncodingConfig(n_levels=3, base_resolution=4, voxel_size=0.05, log2_table_size=8,
+                         init_scale=1.0)
+    grids = [HashGrid(dataclasses.replace(cfg, backend=b), UNIT_BOUNDS,
+                      generator=torch.Generator().manual_seed(11)) for b in ("torch", backend)]
+    pts = torch.rand(n, 3, generator=torch.Generator().manual_seed(12)).requires_grad_()
+    outs = [g(pts) for g in grids]
+    assert outs[1].shape == (n, 6)
+    torch.testing.assert_close(outs[1], outs[0])
+    (gp,) = torch.autograd.grad(outs[1].sum(), pts)
+    assert gp.shape == (n, 3)
