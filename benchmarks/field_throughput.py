@@ -34,18 +34,19 @@ class Timing:
     total_s: float
     encoding_s: float
     mlp_s: float
+    cpu_s: float  # process CPU seconds of the best whole-field iteration (all threads)
 
 
-def best_time(step: Callable[[], None], repeats: int, warmup: int = 2) -> float:
-    """Fastest of `repeats` wall-clock runs after `warmup` (the machine is shared: the best
-    run is the one least disturbed)."""
+def best_time(step: Callable[[], None], repeats: int, warmup: int = 2) -> tuple[float, float]:
+    """(wall, CPU) seconds of the fastest of `repeats` runs after `warmup` (the machine is
+    shared: the best run is the one least disturbed)."""
     for _ in range(warmup):
         step()
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         step()
-        times.append(time.perf_counter() - start)
+        times.append((time.perf_counter() - start, time.process_time() - cpu))
     return min(times)
 
 
@@ -75,8 +76,9 @@ def measure(backend: str, cfg: FieldConfig, points: torch.Tensor, device: torch.
             rgb = field.color_net(torch.cat((x[:, n_grid:], head[:, 1:]), -1))
         (head[:, 0].float().sum() + torch.sigmoid(rgb.float()).sum()).backward()
 
-    return Timing(backend, best_time(whole, repeats), best_time(encodings, repeats),
-                  best_time(mlps, repeats))
+    total, cpu = best_time(whole, repeats)
+    return Timing(backend, total, best_time(encodings, repeats)[0], best_time(mlps, repeats)[0],
+                  cpu)
 
 
 def main() -> None:
@@ -102,7 +104,8 @@ def main() -> None:
           f"2^{cfg.encoding.log2_table_size} + one-blob {cfg.encoding.oneblob_bins}, SDF and colour "
           f"MLPs (hidden 32, 2 layers); forward + backward to parameters and points; best of "
           f"{args.repeats}")
-    print(f"{'backend':10s} {'points/s':>12s} {'ms/iter':>9s} {'encoding':>9s} {'MLPs':>7s}")
+    print(f"{'backend':10s} {'points/s':>12s} {'ms/iter':>9s} {'CPU ms':>8s} {'encoding':>9s} "
+          f"{'MLPs':>7s}")
     results = {}
     for backend, device, bf16 in runs:
         t = measure(backend, dataclasses.replace(cfg, mlp_bf16=bf16), points, device, args.repeats)
@@ -110,7 +113,7 @@ def main() -> None:
         results[name] = t
         share = t.encoding_s / (t.encoding_s + t.mlp_s)
         print(f"{name:10s} {args.points / t.total_s:12,.0f} {t.total_s * 1e3:9.1f} "
-              f"{share:8.0%} {1 - share:7.0%}")
+              f"{t.cpu_s * 1e3:8.1f} {share:8.0%} {1 - share:7.0%}")
     if "cpp" in results:
         ratio = results["torch"].total_s / results["cpp"].total_s
         rate = args.points / results["cpp"].total_s
