@@ -76,9 +76,10 @@ def _report(summary: SlamSummary) -> None:
     print_written(list(summary.written))
     ate = f", ATE RMSE {summary.ate_rmse_m * 100:.2f} cm" if summary.ate_rmse_m is not None else ""
     state = "finished" if summary.finished else "stopped (resumable)"
+    dropped = f", dropped {summary.dropped}" if summary.dropped else ""
     out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
               f"({summary.fps:.2f} fps on {summary.device}), lost {summary.lost}, "
-              f"skipped {summary.skipped}{ate}", highlight=False)
+              f"skipped {summary.skipped}{dropped}{ate}", highlight=False)
 
 
 def register(app: typer.Typer) -> None:
@@ -88,11 +89,21 @@ def register(app: typer.Typer) -> None:
                 decoder: str = DECODER, hidden: int = HIDDEN, layers: int = LAYERS,
                 color_hidden: int = COLOR_HIDDEN, color_layers: int = COLOR_LAYERS,
                 device: str = DEVICE, seed: int = SEED, sets: list[str] = SETS,
-                config: Path = CONFIG) -> None:
+                config: Path = CONFIG,
+                realtime: bool = typer.Option(False, "--realtime", help="Live-rate mode: "
+                                              "frames at their timestamps, late ones dropped "
+                                              "(preset `realtime` unless --preset is given)."),
+                offline: bool = typer.Option(False, "--offline", help="With --realtime: "
+                                             "every frame, as fast as possible (throughput).")
+                ) -> None:
         """Track and map a prepared sequence (resumes an existing run folder)."""
         seq = sequence or default_sequence()
-        cfg = _config(seq, preset, decoder, hidden, layers, color_hidden, color_layers,
-                      device, seed, sets, config)
+        if offline and not realtime:
+            raise typer.BadParameter("--offline needs --realtime")
+        live = [f"realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
+        cfg = _config(seq, preset or ("realtime" if realtime else None), decoder, hidden,
+                      layers, color_hidden, color_layers, device, seed,
+                      (live if realtime else []) + list(sets or []), config)
         _report(_drive(SlamJob(seq, out_dir or default_run_dir(seq), cfg, "slam"), "run"))
 
     @app.command("map")

@@ -49,6 +49,7 @@ class SlamSummary:
     frames: int
     lost: int
     skipped: int
+    dropped: int
     duration_s: float
     fps: float
     device: str
@@ -132,6 +133,28 @@ class _Loop:
     next_frame: int = 0
     elapsed_s: float = 0.0
     frames_timed: int = 0
+    dropped: int = 0
+
+
+class LiveClock:
+    """Frames arrive at their timestamps (a live camera): `advance` returns the newest frame
+    that has arrived, so frames the system was too slow for are dropped, and waits when the
+    system is ahead of the stream."""
+
+    def __init__(self, timestamps: np.ndarray) -> None:
+        self.timestamps = timestamps
+        self._origin: tuple[float, float] | None = None
+
+    def advance(self, i: int) -> int:
+        if self._origin is None:
+            self._origin = (time.perf_counter(), float(self.timestamps[i]))
+        wall0, stamp0 = self._origin
+        now = stamp0 + time.perf_counter() - wall0
+        newest = int(np.searchsorted(self.timestamps, now, side="right")) - 1
+        if newest <= i:
+            time.sleep(max(0.0, float(self.timestamps[i]) - now))
+            return i
+        return newest
 
 
 def _ate(system: SlamSystem, seq: Sequence) -> float:
@@ -154,7 +177,8 @@ def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
           finished: bool) -> list[Path]:
     """Checkpoint: state first (authoritative cursor), then the user-facing files."""
     state = {"system": system.state(), "next_frame": loop.next_frame,
-             "elapsed_s": loop.elapsed_s, "frames_timed": loop.frames_timed}
+             "elapsed_s": loop.elapsed_s, "frames_timed": loop.frames_timed,
+             "dropped": loop.dropped}
     written = [run.save_tensors(RunFolder.STATE, state)]
     timestamps, poses = system.trajectory()
     if len(timestamps):
@@ -174,7 +198,8 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
     written.append(run.write_json("timing.json", {
         "device": device_name(device), "frames": loop.frames_timed,
         "duration_s": loop.elapsed_s, "fps": fps, "lost_frames": system.counters.lost,
-        "skipped_frames": system.counters.skipped, "mode": mode.value}))
+        "skipped_frames": system.counters.skipped, "dropped_frames": loop.dropped,
+        "realtime": system.cfg.realtime.enabled, "mode": mode.value}))
     stage = {Mode.SLAM: "run", Mode.MAP: "map", Mode.TRACK: "track"}[mode]
     if stage not in manifest.progress.stages_done:
         manifest.progress.stages_done.append(stage)
@@ -191,7 +216,8 @@ def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.dev
     state = run.load_tensors(RunFolder.STATE, device)
     system.load_state(state["system"], device)
     log.info("resuming %s at frame %d", run.path, state["next_frame"])
-    return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"])
+    return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"],
+                 state.get("dropped", 0))
 
 
 def _pose_tensor(poses: np.ndarray | None, i: int, device: torch.device) -> torch.Tensor | None:
@@ -229,7 +255,13 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
         raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
     written: list[Path] = []
     budget = job.stop_after if job.stop_after is not None else len(seq)
+    live = job.cfg.realtime.enabled and not job.cfg.realtime.offline
+    clock = LiveClock(seq.timestamps) if live else None
     while loop.next_frame < len(seq) and budget > 0:
+        if clock is not None and system.counters.processed > 0:  # the clock starts after
+            newest = clock.advance(loop.next_frame)
+            loop.dropped += newest - loop.next_frame
+            loop.next_frame = newest  # the first frame's initial mapping
         report = _step(seq, system, known, loop, device)
         budget -= 1
         if report is not None and (report.mapped or loop.next_frame == len(seq)):
@@ -241,7 +273,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
     fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
     ate = _ate(system, seq)
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
-                       system.counters.skipped, loop.elapsed_s, fps, device_name(device),
+                       system.counters.skipped, loop.dropped, loop.elapsed_s, fps,
+                       device_name(device),
                        None if np.isnan(ate) else ate, finished, tuple(dict.fromkeys(written)))
 
 
