@@ -105,6 +105,15 @@ class TrackingConfig:
     constant_velocity: bool = True
     keep_best: bool = True
     early_stop_delta: float = 0.0  # stop when the pose update (rad + m) falls below; 0 = never
+    #: Iterations that must pass before early stopping may end the optimisation.
+    early_stop_min_iterations: int = 2
+    #: Initial guess: "none" (constant velocity) or "open3d" (RGB-D odometry against the
+    #: previous frame composed with its estimated pose; constant velocity when it fails).
+    frontend: str = "none"
+    frontend_method: str = "point_to_plane"  # point_to_plane | hybrid | intensity
+    frontend_iterations: int = 6  # at the finest of 3 pyramid levels (n, n/2, n/4)
+    frontend_depth_max: float = 5.0  # metres; farther depth is ignored by odometry
+    frontend_min_fitness: float = 0.3  # share of pixels with correspondences
     lost_loss_factor: float = 10.0
     min_valid_depth_fraction: float = 0.05
     max_translation_step: float = 0.5
@@ -162,6 +171,8 @@ class EvalConfig:
     min_valid_fraction: float = 0.2  # depth L1: skip views with fewer valid GT pixels
     cull_max_cameras: int = 200  # cameras used for culling (evenly subsampled)
     cull_tolerance: float = 0.03  # occlusion test slack
+    #: Split mesh triangles longer than this (metres) before culling, as Co-SLAM does.
+    cull_max_edge: float = 0.1
     cull_max_depth: float = 0.0  # frustum far limit (0 = none)
     max_scale_ratio: float = 10.0  # meshes whose sizes differ more are rejected (units)
 

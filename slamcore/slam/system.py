@@ -15,6 +15,7 @@ from torch import Tensor, nn
 from slamcore.config import SlamConfig
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.slam.frames import FrameTensors, sample_pixels
+from slamcore.slam.frontend import build_frontend
 from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.mapper import Mapper
 from slamcore.slam.objective import Objective
@@ -66,6 +67,7 @@ class SlamSystem:
         self.generator = generator
         objective = Objective(cfg.render, cfg.losses, cfg.field.truncation)
         self.tracker = Tracker(cfg.tracking, field, objective, intrinsics, generator)
+        self.frontend = build_frontend(cfg.tracking, intrinsics)
         self.mapper = Mapper(cfg.mapping, field, objective,
                              SmoothnessTerm(cfg.losses, bounds),
                              intrinsics, generator)
@@ -73,11 +75,16 @@ class SlamSystem:
         self.graph = PoseGraph()
         self.counters = SystemCounters()
 
-    def _predict(self) -> Tensor:
+    def _predict(self, frame: FrameTensors) -> Tensor:
+        """Initial guess: constant velocity, refined by the classical front end if any."""
         kf = self.keyframes.poses
         prev = self.graph.last(kf, 1)
         assert prev is not None  # the first frame is never predicted
-        return constant_velocity(prev, self.graph.last(kf, 2) if self.cfg.tracking.constant_velocity else None)
+        cv = self.graph.last(kf, 2) if self.cfg.tracking.constant_velocity else None
+        prediction = constant_velocity(prev, cv)
+        if self.frontend is None:
+            return prediction
+        return self.frontend.guess(frame, prev, prediction)
 
     def process(self, frame: FrameTensors, known_pose: Tensor | None) -> FrameReport:
         """Process the next frame; `known_pose` is used for the first frame and in MAP mode."""
@@ -87,9 +94,11 @@ class SlamSystem:
             pose = known_pose if known_pose is not None else torch.eye(
                 4, dtype=frame.depth.dtype, device=frame.depth.device)
         else:
-            track = self.tracker.track(frame, self._predict())
+            track = self.tracker.track(frame, self._predict(frame))
             pose = track.pose
             self._count(track, frame.index)
+        if self.frontend is not None:
+            self.frontend.remember(frame)
         n = self.counters.processed
         mapped, map_loss = False, float("nan")
         if self.mode != Mode.TRACK and first:

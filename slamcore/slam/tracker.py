@@ -82,12 +82,19 @@ class Tracker:
                 best_loss, best_pose = loss, pose.detach().clone()
             opt.zero_grad(set_to_none=True)
             terms.total.backward()
-            before = torch.cat([params.omega.detach(), params.tau.detach()], -1).clone()
+            before = (params.omega.detach().clone(), params.tau.detach().clone())
             opt.step()
-            moved = torch.cat([params.omega.detach(), params.tau.detach()], -1) - before
-            if self.cfg.early_stop_delta > 0 and float(moved.abs().sum()) < self.cfg.early_stop_delta:
+            if self._converged(params, before, it):
                 break
         return best_pose, best_loss, it
+
+    def _converged(self, params: PoseUpdates, before: tuple[Tensor, Tensor], it: int) -> bool:
+        """Early stop: this iteration's step moved the pose by less than `early_stop_delta`
+        (|d omega| rad + |d tau| m), once `early_stop_min_iterations` have run."""
+        if self.cfg.early_stop_delta <= 0 or it < self.cfg.early_stop_min_iterations:
+            return False
+        step = (params.omega.detach() - before[0]).norm() + (params.tau.detach() - before[1]).norm()
+        return float(step) < self.cfg.early_stop_delta
 
     def _check_health(self, index: int, guess: Tensor, pose: Tensor, loss: float,
                       iters: int) -> TrackResult:
