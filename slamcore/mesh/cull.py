@@ -78,12 +78,13 @@ def project(points: NDArray[np.float64], c2w: NDArray[np.float64], intr: Intrins
 
     Shape: points (N, 3), c2w (4, 4) -> u (N,), v (N,), z (N,).
     """
-    rot, trans = c2w[:3, :3], c2w[:3, 3]
-    cam = (points - trans) @ rot  # = R^T (p - t) per row
-    z = cam[:, 2]
+    rot = c2w[:3, :3]
+    d = [points[:, i] - c2w[i, 3] for i in range(3)]
+    # R^T (p - t), written per column: numpy's (N, 3) @ (3, 3) is far slower for large N
+    x, y, z = (d[0] * rot[0, k] + d[1] * rot[1, k] + d[2] * rot[2, k] for k in range(3))
     safe = np.where(np.abs(z) > 1e-12, z, 1e-12)
-    u = intr.fx * cam[:, 0] / safe + intr.cx
-    v = intr.fy * cam[:, 1] / safe + intr.cy
+    u = intr.fx * x / safe + intr.cx
+    v = intr.fy * y / safe + intr.cy
     return u, v, z
 
 
@@ -175,17 +176,51 @@ def keep_faces(mesh: TriangleMesh, face_mask: NDArray[np.bool_]) -> TriangleMesh
     return TriangleMesh(vertices=mesh.vertices[used], faces=remap[faces], colors=colors)
 
 
+def subdivide(mesh: TriangleMesh, max_edge: float) -> TriangleMesh:
+    """Split every triangle with an edge longer than `max_edge` (metres) into four at its edge
+    midpoints, repeatedly, so culling by vertices is exact to that size (a ground-truth floor
+    made of two 10 m triangles would otherwise be kept or dropped whole). Split triangles get
+    their own midpoint vertices (T-junctions are harmless for sampling and culling)."""
+    if max_edge <= 0:
+        raise ConfigError(f"subdivision edge length must be positive, got {max_edge}")
+    verts, faces = mesh.vertices, mesh.faces
+    cols = None if mesh.colors is None else mesh.colors.astype(np.float64)
+    while True:
+        tri = verts[faces]
+        edge = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2).max(axis=1)
+        big = edge > max_edge
+        if not big.any():
+            break
+        f = faces[big]
+        mids = (verts[f] + verts[np.roll(f, -1, axis=1)]) / 2  # (K, 3 edges, 3)
+        base = len(verts)
+        m = base + np.arange(3 * len(f)).reshape(-1, 3)  # midpoint of edge (i, i+1)
+        new = np.concatenate([np.stack([f[:, 0], m[:, 0], m[:, 2]], 1),
+                              np.stack([m[:, 0], f[:, 1], m[:, 1]], 1),
+                              np.stack([m[:, 2], m[:, 1], f[:, 2]], 1), m])
+        verts = np.concatenate([verts, mids.reshape(-1, 3)])
+        if cols is not None:
+            cmid = (cols[f] + cols[np.roll(f, -1, axis=1)]) / 2
+            cols = np.concatenate([cols, cmid.reshape(-1, 3)])
+        faces = np.concatenate([faces[~big], new])
+    colors = None if cols is None else np.rint(cols).astype(np.uint8)
+    return TriangleMesh(vertices=verts, faces=faces, colors=colors)
+
+
 def cull_mesh(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intrinsics,
               mode: str = "occlusion", depth_maps: NDArray[np.float32] | None = None,
-              max_depth: float = 0.0, tolerance: float = 0.03, max_cameras: int = 200
-              ) -> TriangleMesh:
-    """Keep the faces with at least one vertex seen by some camera (see `visible_vertices`).
+              max_depth: float = 0.0, tolerance: float = 0.03, max_cameras: int = 200,
+              max_edge: float = 0.0) -> TriangleMesh:
+    """Keep the faces with at least one vertex seen by some camera (see `visible_vertices`),
+    after splitting triangles longer than `max_edge` metres (0 = no splitting).
 
     Shape: poses (N, 4, 4) c2w; depth_maps (N, H, W) metres or None.
     """
     if mode == "none":
         _check_inputs(mode, np.asarray(poses), None, intr)
         return mesh
+    if max_edge > 0:
+        mesh = subdivide(mesh, max_edge)
     seen = visible_vertices(mesh, poses, intr, mode, depth_maps, max_depth, tolerance,
                             max_cameras)
     culled = keep_faces(mesh, seen[mesh.faces].any(axis=1))

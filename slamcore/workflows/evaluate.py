@@ -124,7 +124,8 @@ def _cull(mesh: TriangleMesh, name: str, cameras: CullCameras | None, cfg: EvalC
     if cfg.cull == "none" or cameras is None:
         return mesh
     culled = cull_mesh(mesh, cameras.poses, cameras.intrinsics, cfg.cull, cameras.depth_maps,
-                       cfg.cull_max_depth, cfg.cull_tolerance, cfg.cull_max_cameras)
+                       cfg.cull_max_depth, cfg.cull_tolerance, cfg.cull_max_cameras,
+                       cfg.cull_max_edge)
     if culled.is_empty:
         raise EvaluationError(f"mesh {name}: no face is inside the camera views after "
                               f"{cfg.cull} culling (wrong poses or frame?)")

@@ -8,7 +8,7 @@ import pytest
 from slamcore.errors import ConfigError, DataError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import cull_mesh, project, render_depth, visible_vertices
+from slamcore.mesh.cull import cull_mesh, project, render_depth, subdivide, visible_vertices
 
 INTR = Intrinsics(width=100, height=80, fx=100.0, fy=100.0, cx=49.5, cy=39.5)
 
@@ -125,3 +125,36 @@ def test_real_replica_mesh_occlusion_is_a_subset_of_frustum() -> None:
     # a looser tolerance can only reveal more
     loose = visible_vertices(mesh, poses, intr, mode="occlusion", max_cameras=50, tolerance=0.5)
     assert not (occl & ~loose).any()
+
+
+def _area(mesh: TriangleMesh) -> float:
+    tri = mesh.vertices[mesh.faces]
+    return float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                axis=1).sum() / 2)
+
+
+def test_subdivision_keeps_the_surface_and_bounds_edges() -> None:
+    floor = TriangleMesh(vertices=np.array([[-5.0, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]]),
+                         faces=np.array([[0, 1, 2], [0, 2, 3]]),
+                         colors=np.full((4, 3), 200, dtype=np.uint8))
+    fine = subdivide(floor, 0.5)
+    tri = fine.vertices[fine.faces]
+    edges = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2)
+    assert edges.max() <= 0.5 and len(fine.faces) > 400
+    assert _area(fine) == pytest.approx(100.0)
+    assert np.all(fine.vertices[:, 2] == 0.0) and np.all(fine.colors == 200)
+
+
+def test_culling_a_huge_floor_keeps_only_the_seen_patch() -> None:
+    # two 10 m triangles; a camera 1 m above the floor looking straight down sees ~1.3 x 1 m
+    floor = TriangleMesh(vertices=np.array([[-5.0, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]]),
+                         faces=np.array([[0, 1, 2], [0, 2, 3]]))
+    down = np.eye(4)
+    down[:3, :3] = np.diag([1.0, -1.0, -1.0])  # camera z looks along world -z
+    down[:3, 3] = [0.0, 0.0, 1.0]
+    intr = Intrinsics(width=64, height=48, fx=48.0, fy=48.0, cx=31.5, cy=23.5)
+    whole = cull_mesh(floor, down[None], intr, "frustum")
+    patch = cull_mesh(floor, down[None], intr, "frustum", max_edge=0.05)
+    assert _area(whole) == 0.0  # no corner is in view: a vertex-based cull drops the floor
+    seen = (64 / 48) * (48 / 48)  # footprint of the image at 1 m
+    assert seen < _area(patch) < seen + 0.5
