@@ -1,0 +1,270 @@
+"""`slam sweep`: the decoder ablation study. Every cell of decoders x hidden x layers x seeds
+is run (`slam run`), meshed and evaluated in its own run folder under SWEEP_DIR, then the
+thesis' table and charts are written (sweep_report).
+
+SWEEP_DIR holds sweep.json (the grid, the code version, each run's status), one folder per
+run (sweep_plan.SweepRun.name), report.md, report.csv and eval's comparison files.
+
+Resuming: a run whose metrics.json exists is skipped; a partly run folder is resumed by
+`run_job` (from its last checkpoint), a finished one without mesh or metrics only gets the
+missing stages. An existing run folder made with other settings (or another sequence) stops
+the sweep before anything runs.
+
+Reproducibility: the numbers of a run depend on its config (seed included) and on
+`system.threads`: with the same thread count and device a rerun gives the same numbers, and
+with one thread a resumed run is bit-identical to an uninterrupted one (run_job's
+guarantee). Across thread counts, CPU kernels reduce in another order (last-bit differences
+that tracking amplifies), so compare sweeps run with the same --workers (threads per worker
+are recorded in each run's manifest and in sweep.json).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from slamcore import __version__
+from slamcore.checkpoint import RunFolder
+from slamcore.config import to_dict
+from slamcore.data.sequence import Sequence
+from slamcore.errors import ConfigError, RunFolderError
+from slamcore.eval.report import read_headline
+from slamcore.utils.atomic import atomic_write_text
+from slamcore.utils.runtime import resolve_device
+from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
+from slamcore.workflows.sweep_exec import (
+    RunOutcome,
+    RunTask,
+    run_inline,
+    run_pool,
+    run_ray,
+)
+from slamcore.workflows.sweep_plan import (
+    BASELINE,
+    SweepRun,
+    SweepSpec,
+    available_cores,
+    check_spec,
+    config_differences,
+    default_workers,
+    plan_sweep,
+    run_config,
+    threads_per_worker,
+)
+from slamcore.workflows.sweep_report import RunResult, SweepReport, write_report
+
+log = logging.getLogger(__name__)
+
+MANIFEST = "sweep.json"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class CodeVersion:
+    package: str
+    git_commit: str | None
+    git_dirty: bool | None
+
+
+@dataclass
+class RunEntry:
+    """One run's line in sweep.json. status: pending | skipped | done | failed."""
+
+    name: str
+    variant: str
+    decoder: str
+    hidden: int
+    layers: int | None
+    seed: int
+    folder: str
+    status: str = "pending"
+    error: str = ""
+    wall_s: float = 0.0
+    stages: tuple[str, ...] = ()
+    device: str = ""
+
+
+@dataclass
+class SweepManifest:
+    """sweep.json."""
+
+    sequence: str
+    preset: str
+    decoders: tuple[str, ...]
+    hidden: tuple[int, ...]
+    layers: tuple[int, ...]
+    seeds: int
+    overrides: tuple[str, ...]
+    backend: str
+    workers: int
+    threads_per_worker: int
+    code_version: CodeVersion
+    runs: list[RunEntry]
+    report: tuple[str, ...] = ()
+    format_version: int = FORMAT_VERSION
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    sweep_dir: Path
+    manifest: SweepManifest
+    report: SweepReport
+    written: tuple[Path, ...]
+
+    @property
+    def failed(self) -> list[RunEntry]:
+        return [r for r in self.manifest.runs if r.status == "failed"]
+
+
+def code_version() -> CodeVersion:
+    """The package version and, in a git checkout, its commit and whether it has edits."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return CodeVersion(__version__, None, None)
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+        status = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                 "--untracked-files=no"], check=True, capture_output=True,
+                                text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return CodeVersion(__version__, None, None)
+    return CodeVersion(__version__, commit, bool(status.strip()))
+
+
+def _check_existing(run: SweepRun, fingerprint: str) -> bool:
+    """Whether the run is complete (metrics.json); raise when its folder holds another
+    sequence or other settings."""
+    folder = RunFolder(run.run_dir)
+    if not folder.exists():
+        return False
+    manifest = folder.read_manifest()
+    if manifest.fingerprint != fingerprint:
+        raise RunFolderError(f"sweep run folder {run.run_dir} was made from another sequence "
+                             f"({manifest.sequence}); use a new sweep folder (-o)")
+    diffs = config_differences(manifest.config, to_dict(run.cfg))
+    if diffs:
+        raise ConfigError(f"sweep run folder {run.run_dir} was made with other settings "
+                          f"({', '.join(diffs[:6])}); rerun the sweep with the same options "
+                          "or use a new sweep folder (-o)")
+    return folder.metrics_path.is_file() and manifest.progress.finished
+
+
+def _entry(run: SweepRun, out: Path) -> RunEntry:
+    return RunEntry(run.name, run.variant, run.decoder, run.hidden, run.layers, run.seed,
+                    str(run.run_dir.relative_to(out)))
+
+
+def _device_of(run_dir: Path) -> str:
+    folder = RunFolder(run_dir)
+    return folder.read_manifest().device if folder.exists() else ""
+
+
+def _write_manifest(out: Path, manifest: SweepManifest) -> Path:
+    text = json.dumps(dataclasses.asdict(manifest), indent=2)
+    return atomic_write_text(out / MANIFEST, text + "\n")
+
+
+def _layers_label(run: SweepRun) -> str:
+    d = run.cfg.field.decoder
+    return str(d.sdf_layers) if d.sdf_layers == d.color_layers else f"{d.sdf_layers}/{d.color_layers}"
+
+
+def _result(run: SweepRun, entry: RunEntry) -> RunResult:
+    metrics = run.run_dir / "metrics.json"
+    ok = entry.status in ("done", "skipped") and metrics.is_file()
+    baseline = dataclasses.replace(run, decoder=BASELINE).variant
+    return RunResult(run.name, run.variant, baseline, run.decoder, run.hidden,
+                     _layers_label(run), run.seed, read_headline(metrics) if ok else None)
+
+
+def _seeds_text(seeds: int) -> str:
+    return "seed 0" if seeds == 1 else f"seeds 0-{seeds - 1}"
+
+
+def _preamble(spec: SweepSpec, manifest: SweepManifest) -> str:
+    devices = sorted({r.device for r in manifest.runs if r.device})
+    code = manifest.code_version
+    git = (f", git {code.git_commit[:12]}{' (with local edits)' if code.git_dirty else ''}"
+           if code.git_commit else "")
+    failed = sum(r.status == "failed" for r in manifest.runs)
+    return "\n".join([
+        f"# Decoder sweep on {Path(spec.sequence).resolve().name}", "",
+        f"Preset `{spec.preset}`, {_seeds_text(spec.seeds)}, {len(manifest.runs)} runs"
+        f"{f' ({failed} failed)' if failed else ''}; slam {code.package}{git}.",
+        f"Device: {'; '.join(devices) or 'unknown'}.",
+        f"Overrides: {' '.join(spec.overrides) or 'none'}.", "",
+        "Mean ± sample standard deviation over seeds; in brackets the difference of the mean "
+        f"against `{BASELINE}` of the same width and depth. Lower is better except Comp. ratio; "
+        "the best mean per column is in bold.",
+    ])
+
+
+def _dispatch(spec: SweepSpec, tasks: list[RunTask], workers: int, threads: int, cores: int,
+              on_done) -> None:  # type: ignore[no-untyped-def]
+    if not tasks:
+        return
+    if spec.backend == "ray":
+        run_ray(tasks, threads, spec.ray_address, cores, on_done)
+    elif workers == 1 or len(tasks) == 1:
+        run_inline(tasks, on_done)
+    else:
+        run_pool(tasks, workers, on_done)
+
+
+def _workers_and_threads(spec: SweepSpec, cores: int) -> tuple[int, int]:
+    device = run_config(spec, spec.decoders[0], None, None, 0, 0).system.device
+    workers = spec.workers or default_workers(cores, resolve_device(device).type != "cpu")
+    return workers, threads_per_worker(cores, workers)
+
+
+def run_sweep(spec: SweepSpec, progress: ProgressCallback = no_progress) -> SweepResult:
+    """Run (or resume) every cell of the grid, then write the report; see the module doc."""
+    check_spec(spec)
+    out = Path(spec.out)
+    fingerprint = Sequence(spec.sequence).fingerprint()
+    cores = available_cores()
+    workers, threads = _workers_and_threads(spec, cores)
+    runs = plan_sweep(spec, threads)
+    threads = runs[0].cfg.system.threads  # a --set system.threads=N wins
+    entries = {r.name: _entry(r, out) for r in runs}
+    for run in runs:
+        if _check_existing(run, fingerprint):
+            entries[run.name].status = "skipped"
+    manifest = SweepManifest(str(Path(spec.sequence).resolve()), spec.preset, spec.decoders,
+                             spec.hidden, spec.layers, spec.seeds, spec.overrides, spec.backend,
+                             workers, threads, code_version(), list(entries.values()))
+    _write_manifest(out, manifest)
+    tasks = [RunTask(r.name, Path(spec.sequence), r.run_dir, r.cfg) for r in runs
+             if entries[r.name].status != "skipped"]
+    log.info("sweep %s: %d runs, %d to do, %d workers x %d threads (%s)", out, len(runs),
+             len(tasks), workers, threads, spec.backend)
+    done = [len(runs) - len(tasks)]
+
+    def on_done(outcome: RunOutcome) -> None:
+        entry = entries[outcome.name]
+        entry.status, entry.error, entry.wall_s = outcome.status, outcome.error, outcome.wall_s
+        entry.stages = outcome.stages
+        _write_manifest(out, manifest)
+        done[0] += 1
+        progress(ProgressEvent("sweep", done[0], len(runs), message=f"{outcome.name}: "
+                               f"{outcome.status}"))
+
+    _dispatch(spec, tasks, workers, threads, cores, on_done)
+    return _finish(spec, out, runs, manifest)
+
+
+def _finish(spec: SweepSpec, out: Path, runs: list[SweepRun], manifest: SweepManifest
+            ) -> SweepResult:
+    entries = {e.name: e for e in manifest.runs}
+    for run in runs:
+        entries[run.name].device = _device_of(run.run_dir)
+    results = [_result(r, entries[r.name]) for r in runs]
+    report = write_report(out, results, _preamble(spec, manifest))
+    manifest.report = tuple(str(p.relative_to(out)) for p in report.written)
+    path = _write_manifest(out, manifest)
+    return SweepResult(out, manifest, report, (path, *report.written))
