@@ -147,6 +147,8 @@ def register(app: typer.Typer) -> None:
     def demo_cmd(out_dir: Path = typer.Option(Path("slam-out/demo"), "-o", "--out",
                                               help="Run folder."),
                  preset: str = typer.Option("realtime", "--preset", help="Config preset."),
+                 views: int = typer.Option(100, "--views", help="Depth-L1 virtual views "
+                                           "(the full protocol, `slam eval RUN`, uses 1000)."),
                  device: str = DEVICE, sets: list[str] = SETS) -> None:
         """The main job on the bundled sample data: run, mesh and evaluate, then print the
         headline figures."""
@@ -154,7 +156,7 @@ def register(app: typer.Typer) -> None:
         cfg = _config(seq, preset, None, None, None, None, None, device, None, sets, None)
         with _progress_bar("demo") as bar:
             task = bar.add_task("demo", total=None, info="")
-            result = demo(seq, out_dir, cfg, lambda ev: bar.update(
+            result = demo(seq, out_dir, cfg, views, lambda ev: bar.update(
                 task, completed=ev.done, total=ev.total, info=f"{ev.fps:.2f} fps"))
         print_written([*result.summary.written, result.mesh.path, *result.report.written])
         out.print(result.report.table)

@@ -19,12 +19,11 @@ class DemoResult:
     report: EvalReport
 
 
-def demo(sequence: Path, run_dir: Path, cfg: SlamConfig,
+def demo(sequence: Path, run_dir: Path, cfg: SlamConfig, views: int,
          progress: ProgressCallback = no_progress) -> DemoResult:
-    """Track and map `sequence`, extract the mesh and evaluate both against ground truth.
-
-    An existing run folder is resumed (or reused when finished)."""
+    """Track and map `sequence`, extract the mesh and evaluate both against ground truth
+    (depth L1 over `views` virtual views). An existing run folder is resumed."""
     summary = run_job(SlamJob(sequence, run_dir, cfg, "slam"), progress)
     mesh = mesh_run(run_dir, cfg.mesh.voxel_size, device_name=cfg.system.device)
-    report = evaluate_run(run_dir, replace(cfg.eval))
+    report = evaluate_run(run_dir, replace(cfg.eval, n_views=views))
     return DemoResult(summary, mesh, report)

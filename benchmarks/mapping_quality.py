@@ -1,0 +1,112 @@
+"""Mapping quality with ground-truth poses (issue 3 targets), printed as a table.
+
+1. A synthetic ground-vehicle sequence from the generator (noise-free, 200 frames by default):
+   `slam map` with GT poses, `slam mesh`, then the evaluation of DESIGN.md section 7
+   (frustum + occlusion culling). Targets: accuracy and completion < 1.5 cm, ratio > 97 %.
+2. ../shared/data/tum_fr1_xyz_37 with GT poses (TUM preset): depth rendered from the field at
+   every training pose against the input depth. Target: L1 < 2 cm. Reported twice: with
+   depth-guided samples (as during training and in Co-SLAM's evaluation) and with 256 uniform
+   samples only (no knowledge of the measured depth).
+
+    python benchmarks/mapping_quality.py [--frames 200] [--size 640x480] [--scene warehouse]
+        [--preset synthetic] [--tum-preset tum] [--out bench-out/mapping] [--skip-tum]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+import torch
+
+from slamcore.checkpoint import RunFolder
+from slamcore.config import EvalConfig, build_config
+from slamcore.data.sequence import Sequence
+from slamcore.render.renderer import render_image
+from slamcore.workflows.evaluate import evaluate_run
+from slamcore.workflows.mesh import load_field, mesh_run
+from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.slam import SlamJob, run_job
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+
+
+def synthetic_mapping(args: argparse.Namespace, out: Path) -> dict[str, float]:
+    seq = out / f"synthetic-{args.scene}-{args.frames}"
+    if not (seq / "sequence.json").exists():
+        prepare("synthetic", seq, options=PrepareOptions(frames=str(args.frames), resize=args.size,
+                                                         scene=args.scene, seed=0))
+    run = out / f"map-{args.scene}-{args.frames}-{args.preset}"
+    start = time.perf_counter()
+    summary = run_job(SlamJob(seq, run, build_config(args.preset), "map"))
+    mesh_run(run)
+    report = evaluate_run(run, dataclasses.replace(EvalConfig(), n_views=args.views))
+    head = report.metrics.headline()
+    return {"frames": summary.frames, "map_s": summary.duration_s,
+            "total_s": time.perf_counter() - start, "acc_cm": 100 * head.accuracy_m,
+            "comp_cm": 100 * head.completion_m, "ratio_pct": head.completion_ratio,
+            "depth_l1_cm": 100 * head.depth_l1_m if head.depth_l1_m is not None else float("nan")}
+
+
+def training_depth_l1(run: Path, uniform: int | None) -> float:
+    """Mean |rendered - input| depth (metres) over valid pixels of every training frame."""
+    field, seq = load_field(RunFolder(run), torch.device("cpu"))
+    cfg = RunFolder(run).read_manifest().slam_config()
+    render = cfg.render if uniform is None else dataclasses.replace(
+        cfg.render, n_uniform=uniform, n_surface=1, surface_range=1e-3)
+    total, count = 0.0, 0
+    for i in range(len(seq)):
+        frame = seq.frame(i)
+        depth = torch.from_numpy(frame.depth)
+        pose = torch.from_numpy(seq.gt_poses[i]).float()
+        guide = depth if uniform is None else None
+        img = render_image(field, seq.intrinsics, pose, render, cfg.field.truncation, guide)
+        valid = depth > 0
+        total += float((img.depth[valid] - depth[valid]).abs().sum())
+        count += int(valid.sum())
+    return total / max(count, 1)
+
+
+def tum_depth(args: argparse.Namespace, out: Path) -> dict[str, float]:
+    src = DATA / "tum_fr1_xyz_37"
+    if not src.is_dir():
+        return {}
+    seq = out / "tum_fr1_xyz_37"
+    if not (seq / "sequence.json").exists():
+        prepare(src, seq)
+    run = out / f"map-tum-xyz-{args.tum_preset}"
+    summary = run_job(SlamJob(seq, run, build_config(args.tum_preset), "map"))
+    return {"frames": summary.frames, "map_s": summary.duration_s,
+            "depth_l1_guided_cm": 100 * training_depth_l1(run, None),
+            "depth_l1_uniform256_cm": 100 * training_depth_l1(run, 256)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--size", default="640x480")
+    parser.add_argument("--scene", default="warehouse")
+    parser.add_argument("--preset", default="synthetic")
+    parser.add_argument("--tum-preset", default="tum")
+    parser.add_argument("--views", type=int, default=200, help="depth-L1 virtual views")
+    parser.add_argument("--out", type=Path, default=Path("bench-out/mapping"))
+    parser.add_argument("--skip-tum", action="store_true")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    syn = synthetic_mapping(args, args.out)
+    print(f"synthetic {args.scene} {args.frames} frames {args.size}, preset {args.preset}, GT "
+          "poses (targets: acc, comp < 1.5 cm; ratio > 97 %):")
+    for key, value in syn.items():
+        print(f"  {key:>24}: {value:.3f}")
+    if not args.skip_tum:
+        tum = tum_depth(args, args.out)
+        print(f"tum_fr1_xyz_37, preset {args.tum_preset}, GT poses (target: depth L1 < 2 cm):")
+        for key, value in tum.items():
+            print(f"  {key:>24}: {value:.3f}")
+
+
+if __name__ == "__main__":
+    main()
