@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import evaluate, prepare, stages
+from cli import evaluate, prepare, stages, sweep
 from cli.common import setup_logging
 
 app = typer.Typer(
@@ -24,6 +24,7 @@ def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug log
 prepare.register(app)
 stages.register(app)
 evaluate.register(app)
+sweep.register(app)
 
 
 def main() -> None:

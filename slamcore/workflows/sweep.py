@@ -244,6 +244,7 @@ def run_sweep(spec: SweepSpec, progress: ProgressCallback = no_progress) -> Swee
     log.info("sweep %s: %d runs, %d to do, %d workers x %d threads (%s)", out, len(runs),
              len(tasks), workers, threads, spec.backend)
     done = [len(runs) - len(tasks)]
+    progress(ProgressEvent("sweep", done[0], len(runs), message=f"{done[0]} already finished"))
 
     def on_done(outcome: RunOutcome) -> None:
         entry = entries[outcome.name]

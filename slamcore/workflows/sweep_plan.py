@@ -68,11 +68,12 @@ class SweepRun:
         return f"{self.variant}-s{self.seed}"
 
 
-def parse_names(text: str, option: str) -> tuple[str, ...]:
+def parse_names(text: str, option: str, valid: tuple[str, ...] = ()) -> tuple[str, ...]:
     """`a,b,c` -> ("a", "b", "c"), blanks dropped, duplicates removed (order kept)."""
     names = tuple(dict.fromkeys(p.strip() for p in text.split(",") if p.strip()))
     if not names:
-        raise ConfigError(f"{option} is empty: give a comma-separated list")
+        hint = f" (valid: {', '.join(valid)})" if valid else ""
+        raise ConfigError(f"{option} is empty: give a comma-separated list{hint}")
     return names
 
 

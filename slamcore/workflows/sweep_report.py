@@ -130,16 +130,21 @@ def best_indices(rows: list[VariantRow]) -> list[int | None]:
     return best
 
 
-def _cell(s: MetricStats, factor: float, bold: bool) -> str:
+def cell_text(s: MetricStats, factor: float) -> str:
+    """`mean ± std (+x.x%)` in the shown unit (`factor` from `REPORT_COLUMNS`); `-` if absent."""
     if s.mean is None:
         return "-"
     text = f"{s.mean * factor:.3f}"
-    text = f"**{text}**" if bold else text
     if s.std is not None:
         text += f" ± {s.std * factor:.3f}"
     if s.vs_baseline_pct is not None:
         text += f" ({s.vs_baseline_pct:+.1f}%)"
     return text
+
+
+def row_cells(row: VariantRow) -> list[str]:
+    """The metric cells of one row, aligned with `REPORT_COLUMNS`."""
+    return [cell_text(s, col[2]) for s, col in zip(row.stats, REPORT_COLUMNS)]
 
 
 def markdown_report_table(rows: list[VariantRow]) -> str:
@@ -149,8 +154,8 @@ def markdown_report_table(rows: list[VariantRow]) -> str:
             + " | ".join(c[1] for c in REPORT_COLUMNS) + " |")
     lines = [head, "|---|---|---:|---:|---:|" + "---:|" * len(REPORT_COLUMNS)]
     for j, r in enumerate(rows):
-        cells = [_cell(s, col[2], len(rows) > 1 and best[i] == j)
-                 for i, (s, col) in enumerate(zip(r.stats, REPORT_COLUMNS))]
+        cells = [f"**{text}**" if len(rows) > 1 and best[i] == j and text != "-" else text
+                 for i, text in enumerate(row_cells(r))]
         lines.append(f"| {r.variant} | {r.decoder} | {r.hidden} | {r.layers} | "
                      f"{len(r.seeds)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

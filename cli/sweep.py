@@ -1,0 +1,117 @@
+"""`slam sweep [SEQUENCE] -o SWEEP_DIR --decoders A,B,... [--hidden 32,64] [--layers 2,4]
+[--seeds N] [--workers N] [--backend local|ray]`: the decoder ablation study."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from cli.common import console, out, print_written, user_errors
+from cli.stages import DEVICE, PRESET, SEQUENCE, SETS, _progress_bar
+from slamcore.config import DECODER_PRESETS
+from slamcore.workflows.progress import ProgressEvent
+from slamcore.workflows.slam import default_run_dir, default_sequence, suggest_preset
+from slamcore.workflows.sweep import SweepResult, run_sweep
+from slamcore.workflows.sweep_plan import SweepSpec, check_spec, parse_ints, parse_names
+from slamcore.workflows.sweep_report import REPORT_COLUMNS, VariantRow, best_indices, row_cells
+
+
+def _spec(sequence: Path, out_dir: Optional[Path], decoders: str, hidden: Optional[str],
+          layers: Optional[str], seeds: int, preset: Optional[str], workers: int, backend: str,
+          ray_address: Optional[str], device: str, sets: list[str],
+          eval_points: Optional[int], eval_views: Optional[int]) -> SweepSpec:
+    spec = SweepSpec(
+        sequence=sequence, out=out_dir or default_run_dir(sequence).parent / "sweep",
+        decoders=parse_names(decoders, "--decoders", tuple(DECODER_PRESETS)), hidden=parse_ints(hidden, "--hidden"),
+        layers=parse_ints(layers, "--layers"), seeds=seeds,
+        preset=preset or suggest_preset(sequence),
+        overrides=(f"system.device={device}", *sets), eval_points=eval_points,
+        eval_views=eval_views, workers=workers, backend=backend, ray_address=ray_address)
+    check_spec(spec)  # before the progress bar starts
+    return spec
+
+
+def _drive(spec: SweepSpec) -> SweepResult:
+    with _progress_bar("sweep") as bar:
+        task = bar.add_task("sweep", total=None, info="")
+
+        def update(ev: ProgressEvent) -> None:
+            bar.update(task, completed=ev.done, total=ev.total, info=ev.message)
+
+        return run_sweep(spec, update)
+
+
+def _table(rows: list[VariantRow]) -> Table:
+    """The report's rows: mean ± std over seeds, (% vs relu) below; best mean in bold green."""
+    table = Table(title="decoder sweep (mean ± std over seeds, % vs relu of the same width)")
+    table.add_column("variant", no_wrap=True)
+    table.add_column("layers", justify="right")
+    table.add_column("seeds", justify="right")
+    for _, title, _, lower in REPORT_COLUMNS:
+        table.add_column(escape(f"{title} {'↓' if lower else '↑'}"), justify="right",
+                         overflow="fold")
+    best = best_indices(rows)
+    for j, row in enumerate(rows):
+        cells = [(f"[bold green]{text}[/]" if len(rows) > 1 and best[i] == j else text)
+                 .replace(" (", "\n(") for i, text in enumerate(row_cells(row))]
+        table.add_row(row.variant, row.layers, str(len(row.seeds)), *cells)
+    return table
+
+
+def _report(result: SweepResult) -> None:
+    out.print(_table(list(result.report.rows)))
+    print_written(list(result.written))
+    counts = {s: sum(r.status == s for r in result.manifest.runs) for s in ("done", "skipped")}
+    out.print(f"{counts['done']} runs done, {counts['skipped']} already finished (skipped)",
+              highlight=False)
+    if result.failed:
+        for entry in result.failed:
+            console.print(f"[bold red]failed:[/] {entry.name}: {entry.error}", highlight=False,
+                          soft_wrap=True)
+        console.print(f"[bold red]error:[/] {len(result.failed)} of {len(result.manifest.runs)} "
+                      f"runs failed (see {result.sweep_dir / 'sweep.json'}); rerun the same "
+                      "command to retry them", highlight=False, soft_wrap=True)
+        raise typer.Exit(code=1)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("sweep")
+    @user_errors
+    def sweep_cmd(
+        sequence: Path = SEQUENCE,
+        out_dir: Optional[Path] = typer.Option(
+            None, "-o", "--out", help="Sweep folder (default: ./slam-out/<name>/sweep)."),
+        decoders: str = typer.Option(
+            ..., "--decoders", help=f"Comma-separated decoder variants ({', '.join(DECODER_PRESETS)})."),
+        hidden: Optional[str] = typer.Option(
+            None, "--hidden", help="Comma-separated hidden widths (default: each variant's)."),
+        layers: Optional[str] = typer.Option(
+            None, "--layers", help="Comma-separated linear layer counts (default: each "
+            "variant's)."),
+        seeds: int = typer.Option(3, "--seeds", help="Seeds per variant (0 .. N-1)."),
+        preset: Optional[str] = PRESET,
+        workers: int = typer.Option(
+            0, "--workers", help="Parallel runs (default: half the cores; 1 on a GPU). Each "
+            "gets cores / workers torch threads."),
+        backend: str = typer.Option("local", "--backend", help="local (worker processes) or "
+                                    "ray (needs the optional extra `ray`)."),
+        ray_address: Optional[str] = typer.Option(
+            None, "--ray-address", help="Ray cluster to use (ray://HOST:PORT or auto; default: "
+            "RAY_ADDRESS or a local instance)."),
+        device: str = DEVICE,
+        sets: Optional[list[str]] = SETS,
+        eval_points: Optional[int] = typer.Option(
+            None, "--eval-points", help="Points sampled per mesh (eval.n_points)."),
+        eval_views: Optional[int] = typer.Option(
+            None, "--eval-views", help="Depth L1 views (eval.n_views)."),
+    ) -> None:
+        """Decoder ablation: run, mesh and evaluate every decoder x hidden x layers x seed
+        (resumable), then write the table (report.md, report.csv) and charts."""
+        seq = sequence or default_sequence()
+        spec = _spec(seq, out_dir, decoders, hidden, layers, seeds, preset, workers, backend,
+                     ray_address, device, list(sets or []), eval_points, eval_views)
+        _report(_drive(spec))
