@@ -136,9 +136,11 @@ def register(app: typer.Typer) -> None:
     def mesh_cmd(run: Path = typer.Argument(..., help="Run folder."),
                  voxel: float = typer.Option(None, "--voxel", help="Voxel size in metres."),
                  out_path: Path = typer.Option(None, "-o", "--out", help="Mesh PLY path."),
+                 cull: str = typer.Option(None, "--cull", help="none|frustum|occlusion: keep "
+                                          "what the run's cameras saw (default mesh.cull)."),
                  device: str = DEVICE) -> None:
         """Extract the mesh of a run's field (marching cubes, vertex colours)."""
-        result = mesh_run(run, voxel, out_path, device)
+        result = mesh_run(run, voxel, out_path, device, cull)
         print_written([result.path])
         out.print(f"{result.vertices} vertices, {result.faces} faces", highlight=False)
 

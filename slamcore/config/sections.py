@@ -146,7 +146,7 @@ class MeshConfig:
 
     voxel_size: float = 0.02
     chunk: int = 65536
-    cull: str = "none"  # none | frustum
+    cull: str = "none"  # none | frustum | occlusion (what the run's cameras saw)
     level: float = 0.0  # iso-level of the SDF in metres
 
 

@@ -13,7 +13,9 @@ from slamcore.data.sequence import Sequence
 from slamcore.errors import RunFolderError
 from slamcore.field.field import SceneField
 from slamcore.formats.ply import write_ply
+from slamcore.formats.trajectory import read_tum
 from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.mesh.cull import cull_mesh
 from slamcore.mesh.marching import extract_mesh
 from slamcore.utils.runtime import resolve_device
 
@@ -59,14 +61,27 @@ def field_mesh(field: SceneField, bounds: np.ndarray, voxel: float, chunk: int) 
     return extract_mesh(sdf_fn, bounds, voxel, chunk=chunk, color_fn=color_fn)
 
 
+def cull_to_run_cameras(mesh: TriangleMesh, run: RunFolder, seq: Sequence, mode: str,
+                        ) -> TriangleMesh:
+    """Keep what the run's estimated cameras saw ("frustum" or "occlusion")."""
+    if mode == "none":
+        return mesh
+    if not run.poses_path.is_file():
+        raise RunFolderError(f"{run.path} has no poses.tum to cull the mesh with")
+    poses = read_tum(run.poses_path).poses
+    return cull_mesh(mesh, poses, seq.intrinsics, mode, max_depth=float(np.ptp(seq.bounds, axis=0).max()))
+
+
 def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
-             device_name: str = "auto") -> MeshResult:
-    """Extract and write the mesh of a run folder (default RUN/mesh.ply)."""
+             device_name: str = "auto", cull: str | None = None) -> MeshResult:
+    """Extract and write the mesh of a run folder (default RUN/mesh.ply), optionally culled
+    to what the run's cameras saw (`cull`: none|frustum|occlusion, default mesh.cull)."""
     run = RunFolder(run_dir)
     cfg = run.read_manifest().slam_config()
     device = resolve_device(device_name)
     field, seq = load_field(run, device)
     mesh = field_mesh(field, np.asarray(seq.bounds), voxel or cfg.mesh.voxel_size,
                       cfg.mesh.chunk)
+    mesh = cull_to_run_cameras(mesh, run, seq, cull or cfg.mesh.cull)
     path = write_ply(out or run.mesh_path, mesh)
     return MeshResult(path, len(mesh.vertices), len(mesh.faces))

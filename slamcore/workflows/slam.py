@@ -108,6 +108,26 @@ def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
     return poses
 
 
+def check_cameras_in_bounds(seq: Sequence, poses: np.ndarray | None) -> None:
+    """The field only covers the scene bounds: the start camera must lie inside them (an
+    error), and later ground-truth cameras outside are reported (a warning)."""
+    if poses is None:
+        return
+    lo, hi = seq.bounds
+    centres = poses[:, :3, 3]
+    ok = np.isfinite(centres).all(1)
+    outside = ok & ((centres < lo).any(1) | (centres > hi).any(1))
+    first = int(np.argmax(ok)) if ok.any() else -1
+    if first >= 0 and outside[first]:
+        raise DataError(
+            f"{seq.path}: camera {first} at {np.round(centres[first], 2).tolist()} lies outside "
+            f"the scene bounds {np.round(lo, 2).tolist()}..{np.round(hi, 2).tolist()}; "
+            "prepare the sequence again with a larger --bounds")
+    if outside.any():
+        log.warning("%d ground-truth cameras lie outside the scene bounds (first: frame %d)",
+                    int(outside.sum()), int(np.argmax(outside)))
+
+
 def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
               field: SceneField) -> tuple[RunFolder, Manifest]:
     run = RunFolder(job.run)
@@ -251,6 +271,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
                         make_generator(job.cfg.system.seed, device), job.mode)
     loop = _restore(run, job, system, device)
     known = _known_poses(job, seq)
+    check_cameras_in_bounds(seq, known)
     if job.mode == Mode.MAP and known is None:
         raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
     written: list[Path] = []

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from slamcore.config import build_config
-from slamcore.errors import ConfigError, RunFolderError
+from slamcore.errors import ConfigError, DataError, RunFolderError
 from slamcore.formats.trajectory import read_tum
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.slam import SlamJob, run_job
@@ -78,3 +78,22 @@ def test_map_then_track_against_the_mapped_field(tiny_sequence: Path, tmp_path: 
     assert tracked.finished and tracked.ate_rmse_m is not None and tracked.ate_rmse_m < 0.5
     with pytest.raises(RunFolderError, match="no field"):
         run_job(SlamJob(tiny_sequence, tmp_path / "empty", _cfg(), "track"))
+
+
+def test_mesh_culled_to_the_run_cameras_is_a_subset(tiny_sequence: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run_job(SlamJob(tiny_sequence, run, _cfg(), "map"))
+    whole = mesh_run(run, voxel=0.2, out=tmp_path / "whole.ply")
+    seen = mesh_run(run, voxel=0.2, out=tmp_path / "seen.ply", cull="occlusion")
+    assert 0 < seen.faces < whole.faces
+
+
+def test_a_start_camera_outside_the_bounds_is_an_error(tiny_sequence: Path,
+                                                       tmp_path: Path) -> None:
+    seq = tmp_path / "seq"
+    shutil.copytree(tiny_sequence, seq)
+    meta = json.loads((seq / "sequence.json").read_text())
+    meta["bounds"] = [[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]]
+    (seq / "sequence.json").write_text(json.dumps(meta))
+    with pytest.raises(DataError, match="outside the scene bounds"):
+        run_job(SlamJob(seq, tmp_path / "run", _cfg(), "slam"))
