@@ -8,6 +8,7 @@ import json
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -97,3 +98,13 @@ def test_a_start_camera_outside_the_bounds_is_an_error(tiny_sequence: Path,
     (seq / "sequence.json").write_text(json.dumps(meta))
     with pytest.raises(DataError, match="outside the scene bounds"):
         run_job(SlamJob(seq, tmp_path / "run", _cfg(), "slam"))
+
+
+def test_a_frame_without_depth_is_skipped_not_fatal(tiny_sequence: Path, tmp_path: Path) -> None:
+    seq = tmp_path / "seq"
+    shutil.copytree(tiny_sequence, seq)
+    depth = cv2.imread(str(seq / "depth" / "000004.png"), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(seq / "depth" / "000004.png"), np.zeros_like(depth))
+    summary = run_job(SlamJob(seq, tmp_path / "run", _cfg(), "slam"))
+    assert summary.finished and summary.skipped == 1 and summary.frames == 11
+    assert len(read_tum(tmp_path / "run" / "poses.tum")) == 11
