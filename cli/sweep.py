@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich import box
 from rich.markup import escape
 from rich.table import Table
 
@@ -45,20 +46,28 @@ def _drive(spec: SweepSpec) -> SweepResult:
         return run_sweep(spec, update)
 
 
+#: Short column titles for the terminal (report.md has the full ones).
+SHORT = {"accuracy_m": "Acc\ncm", "completion_m": "Comp\ncm", "completion_ratio": "Ratio\n%",
+         "depth_l1_m": "Depth\nL1 cm", "ate_rmse_m": "ATE\ncm", "duration_s": "Time\ns"}
+
+
 def _table(rows: list[VariantRow]) -> Table:
-    """The report's rows: mean ± std over seeds, (% vs relu) below; best mean in bold green."""
-    table = Table(title="decoder sweep (mean ± std over seeds, % vs relu of the same width)")
-    table.add_column("variant", no_wrap=True)
-    table.add_column("layers", justify="right")
-    table.add_column("seeds", justify="right")
-    for _, title, _, lower in REPORT_COLUMNS:
-        table.add_column(escape(f"{title} {'↓' if lower else '↑'}"), justify="right",
-                         overflow="fold")
+    """The report's rows: mean, ± std over seeds and (% vs relu) stacked in each cell; the
+    best mean in bold green."""
+    table = Table(title="decoder sweep: mean, ± std over seeds, (% vs relu of the same "
+                  "width); ↓ lower / ↑ higher is better", box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
+    table.add_column("variant", overflow="fold")
+    for key, _, _, lower in REPORT_COLUMNS:
+        table.add_column(escape(f"{SHORT.get(key, key)} {'↓' if lower else '↑'}"),
+                         justify="right", no_wrap=True)
     best = best_indices(rows)
     for j, row in enumerate(rows):
-        cells = [(f"[bold green]{text}[/]" if len(rows) > 1 and best[i] == j else text)
-                 .replace(" (", "\n(") for i, text in enumerate(row_cells(row))]
-        table.add_row(row.variant, row.layers, str(len(row.seeds)), *cells)
+        cells = []
+        for i, text in enumerate(row_cells(row)):
+            text = text.replace(" ± ", "\n±").replace(" (", "\n(")
+            cells.append(f"[bold green]{text}[/]" if len(rows) > 1 and best[i] == j else text)
+        seeds = f"{len(row.seeds)} seed{'s' if len(row.seeds) != 1 else ''}"
+        table.add_row(f"{row.variant}\n[dim]{row.layers} layers, {seeds}[/]", *cells)
     return table
 
 
