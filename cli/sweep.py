@@ -27,7 +27,8 @@ def _spec(sequence: Path, out_dir: Optional[Path], decoders: str, hidden: Option
           eval_points: Optional[int], eval_views: Optional[int]) -> SweepSpec:
     spec = SweepSpec(
         sequence=sequence, out=out_dir or default_run_dir(sequence).parent / "sweep",
-        decoders=parse_names(decoders, "--decoders", tuple(DECODER_PRESETS)), hidden=parse_ints(hidden, "--hidden"),
+        decoders=parse_names(decoders, "--decoders", tuple(DECODER_PRESETS)),
+        hidden=parse_ints(hidden, "--hidden"),
         layers=parse_ints(layers, "--layers"), seeds=seeds,
         preset=preset or suggest_preset(sequence),
         overrides=(f"system.device={device}", *sets), eval_points=eval_points,
@@ -55,7 +56,8 @@ def _table(rows: list[VariantRow]) -> Table:
     """The report's rows: mean, ± std over seeds and (% vs relu) stacked in each cell; the
     best mean in bold green."""
     table = Table(title="decoder sweep: mean, ± std over seeds, (% vs relu of the same "
-                  "width); ↓ lower / ↑ higher is better", box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
+                  "width); ↓ lower / ↑ higher is better", box=box.SIMPLE_HEAD, pad_edge=False,
+                  collapse_padding=True)
     table.add_column("variant", overflow="fold")
     for key, _, _, lower in REPORT_COLUMNS:
         table.add_column(escape(f"{SHORT.get(key, key)} {'↓' if lower else '↑'}"),
@@ -65,7 +67,8 @@ def _table(rows: list[VariantRow]) -> Table:
         cells = []
         for i, text in enumerate(row_cells(row)):
             text = text.replace(" ± ", "\n±").replace(" (", "\n(")
-            cells.append(f"[bold green]{text}[/]" if len(rows) > 1 and best[i] == j else text)
+            bold = len(rows) > 1 and j in best[i]
+            cells.append(f"[bold green]{text}[/]" if bold else text)
         seeds = f"{len(row.seeds)} seed{'s' if len(row.seeds) != 1 else ''}"
         table.add_row(f"{row.variant}\n[dim]{row.layers} layers, {seeds}[/]", *cells)
     return table
@@ -95,7 +98,8 @@ def register(app: typer.Typer) -> None:
         out_dir: Optional[Path] = typer.Option(
             None, "-o", "--out", help="Sweep folder (default: ./slam-out/<name>/sweep)."),
         decoders: str = typer.Option(
-            ..., "--decoders", help=f"Comma-separated decoder variants ({', '.join(DECODER_PRESETS)})."),
+            ..., "--decoders",
+            help=f"Comma-separated decoder variants ({', '.join(DECODER_PRESETS)})."),
         hidden: Optional[str] = typer.Option(
             None, "--hidden", help="Comma-separated hidden widths (default: each variant's)."),
         layers: Optional[str] = typer.Option(

@@ -10,12 +10,13 @@ Resuming: a run whose metrics.json exists is skipped; a partly run folder is res
 missing stages. An existing run folder made with other settings (or another sequence) stops
 the sweep before anything runs.
 
-Reproducibility: the numbers of a run depend on its config (seed included) and on
-`system.threads`: with the same thread count and device a rerun gives the same numbers, and
-with one thread a resumed run is bit-identical to an uninterrupted one (run_job's
-guarantee). Across thread counts, CPU kernels reduce in another order (last-bit differences
-that tracking amplifies), so compare sweeps run with the same --workers (threads per worker
-are recorded in each run's manifest and in sweep.json).
+Reproducibility: a run's numbers depend on its config (seed included) and on
+`system.threads` (recorded in each run's manifest and in sweep.json). With one thread per
+run, on CPU, a rerun, a resumed run, a process-pool run and a Ray run all give bit-identical
+files (tests/workflows/test_sweep.py). With more threads, CPU kernels reduce in a varying
+order: two identical runs then differ in the last bits (measured: up to 1e-8 m in the poses
+after 12 frames of the tiny preset), which tracking may amplify over long sequences. For
+bit-identical sweeps use `--workers <cores>` (one thread each) or `--set system.threads=1`.
 """
 
 from __future__ import annotations
@@ -171,7 +172,9 @@ def _write_manifest(out: Path, manifest: SweepManifest) -> Path:
 
 def _layers_label(run: SweepRun) -> str:
     d = run.cfg.field.decoder
-    return str(d.sdf_layers) if d.sdf_layers == d.color_layers else f"{d.sdf_layers}/{d.color_layers}"
+    if d.sdf_layers == d.color_layers:
+        return str(d.sdf_layers)
+    return f"{d.sdf_layers}/{d.color_layers}"
 
 
 def _result(run: SweepRun, entry: RunEntry) -> RunResult:
@@ -231,6 +234,10 @@ def run_sweep(spec: SweepSpec, progress: ProgressCallback = no_progress) -> Swee
     workers, threads = _workers_and_threads(spec, cores)
     runs = plan_sweep(spec, threads)
     threads = runs[0].cfg.system.threads  # a --set system.threads=N wins
+    live = runs[0].cfg.realtime
+    if live.enabled and not live.offline:
+        log.warning("realtime mode drops the frames a run is too slow for, so results depend "
+                    "on the machine's load; --set realtime.offline=true processes every frame")
     entries = {r.name: _entry(r, out) for r in runs}
     for run in runs:
         if _check_existing(run, fingerprint):

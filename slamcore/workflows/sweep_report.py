@@ -118,15 +118,14 @@ def aggregate(results: list[RunResult]) -> list[VariantRow]:
     return rows
 
 
-def best_indices(rows: list[VariantRow]) -> list[int | None]:
-    """Per report column, the row with the best mean (None when no row has one)."""
-    best: list[int | None] = []
+def best_indices(rows: list[VariantRow]) -> list[set[int]]:
+    """Per report column, the rows whose mean is the best (ties: all of them; empty when no
+    row has a value)."""
+    best: list[set[int]] = []
     for i, (_, _, _, lower) in enumerate(REPORT_COLUMNS):
-        values = [(r.stats[i].mean, j) for j, r in enumerate(rows) if r.stats[i].mean is not None]
-        if not values:
-            best.append(None)
-            continue
-        best.append((min(values) if lower else max(values))[1])
+        means = {j: r.stats[i].mean for j, r in enumerate(rows) if r.stats[i].mean is not None}
+        target = (min if lower else max)(means.values()) if means else None
+        best.append({j for j, m in means.items() if m == target})
     return best
 
 
@@ -154,7 +153,7 @@ def markdown_report_table(rows: list[VariantRow]) -> str:
             + " | ".join(c[1] for c in REPORT_COLUMNS) + " |")
     lines = [head, "|---|---|---:|---:|---:|" + "---:|" * len(REPORT_COLUMNS)]
     for j, r in enumerate(rows):
-        cells = [f"**{text}**" if len(rows) > 1 and best[i] == j and text != "-" else text
+        cells = [f"**{text}**" if len(rows) > 1 and j in best[i] else text
                  for i, text in enumerate(row_cells(r))]
         lines.append(f"| {r.variant} | {r.decoder} | {r.hidden} | {r.layers} | "
                      f"{len(r.seeds)} | " + " | ".join(cells) + " |")

@@ -4,6 +4,7 @@ same files from the inline, process-pool and Ray backends, and clear errors on b
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
 from dataclasses import replace
@@ -39,10 +40,10 @@ def _spec(seq: Path, out: Path, decoders: tuple[str, ...], **kw) -> SweepSpec:  
 
 @pytest.fixture(scope="module")
 def resumed(tiny_sequence: Path, tmp_path_factory: pytest.TempPathFactory):  # type: ignore
-    """Two decoders swept to the end; the third's run killed after 6 of 12 frames; then the
-    full three-decoder sweep in the same folder."""
+    """Two decoders swept to the end by two worker processes; the third's run killed after 6
+    of 12 frames; then the full three-decoder sweep in the same folder (in this process)."""
     out = tmp_path_factory.mktemp("sweep")
-    run_sweep(_spec(tiny_sequence, out, DECODERS[:2]))
+    run_sweep(_spec(tiny_sequence, out, DECODERS[:2], workers=2))
     mtimes = {n: (out / n / "metrics.json").stat().st_mtime_ns
               for n in ("relu-h16-s0", "mish-h16-s0")}
     third = plan_sweep(_spec(tiny_sequence, out, DECODERS), threads=1)[2]
@@ -96,24 +97,27 @@ def _same_files(a: Path, b: Path) -> None:
     assert replace(ha, **timing) == replace(hb, **timing)
 
 
-def test_worker_pool_gives_the_same_files_as_inline_and_resume(  # type: ignore[no-untyped-def]
+def test_inline_gives_the_same_files_as_the_pool_and_the_resume(  # type: ignore
         resumed, tiny_sequence: Path, tmp_path: Path) -> None:
     out = resumed[0]
-    result = run_sweep(_spec(tiny_sequence, tmp_path, ("relu", "swish-selu-mish"), workers=2))
+    result = run_sweep(_spec(tiny_sequence, tmp_path, ("mish", "swish-selu-mish")))
     assert not result.failed
-    for name in ("relu-h16-s0", "swish-selu-mish-h16-s0"):  # the second was resumed above
+    # mish ran in a worker process above; swish-selu-mish was killed and resumed
+    for name in ("mish-h16-s0", "swish-selu-mish-h16-s0"):
         _same_files(out / name, tmp_path / name)
 
 
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None,
+                    reason="Ray is not installed (the optional extra `ray`: pip install slam[ray])")
 def test_ray_backend_gives_the_same_files(resumed, tiny_sequence: Path,  # type: ignore
                                           tmp_path: Path) -> None:
-    pytest.importorskip("ray", reason="Ray is the optional extra `ray` (pip install slam[ray])")
-    result = run_sweep(_spec(tiny_sequence, tmp_path, ("mish",), backend="ray"))
+    result = run_sweep(_spec(tiny_sequence, tmp_path, ("relu",), backend="ray"))
     assert not result.failed, result.failed
-    _same_files(resumed[0] / "mish-h16-s0", tmp_path / "mish-h16-s0")
+    _same_files(resumed[0] / "relu-h16-s0", tmp_path / "relu-h16-s0")
 
 
-def test_resume_with_other_settings_is_refused(resumed, tiny_sequence: Path) -> None:  # type: ignore
+def test_resume_with_other_settings_is_refused(resumed, tiny_sequence: Path  # type: ignore
+                                               ) -> None:
     out = resumed[0]
     spec = _spec(tiny_sequence, out, DECODERS)
     spec = replace(spec, overrides=(*spec.overrides, "mapping.iterations=7"))
@@ -146,7 +150,8 @@ def test_grid_names_and_configs(tiny_sequence: Path, tmp_path: Path) -> None:
     (dict(seeds=0), "--seeds must be positive"),
     (dict(backend="spark"), r"unknown backend 'spark' \(valid: local, ray\)"),
 ])
-def test_bad_grid_is_a_clear_error(tiny_sequence: Path, tmp_path: Path, change, message) -> None:  # type: ignore
+def test_bad_grid_is_a_clear_error(tiny_sequence: Path, tmp_path: Path, change,  # type: ignore
+                                   message) -> None:
     with pytest.raises(ConfigError, match=message):
         run_sweep(replace(_spec(tiny_sequence, tmp_path / "s", DECODERS), **change))
     assert not (tmp_path / "s").exists()
@@ -187,7 +192,9 @@ def test_aggregate_baseline_and_best() -> None:
     assert mish.stats[ratio].vs_baseline_pct == pytest.approx(100 * (75 - 85) / 85)
     assert tanh.seeds == () and tanh.stats[acc].mean is None
     best = best_indices(rows)
-    assert best[acc] == 1 and best[ratio] == 0  # lower accuracy, higher ratio is better
+    assert best[acc] == {1} and best[ratio] == {0}  # lower accuracy, higher ratio is better
+    assert best_indices(aggregate(results[:1] + [replace(results[2], headline=Headline(
+        accuracy_m=0.02))]))[acc] == {0, 1}  # ties: both are the best
     table = markdown_report_table(rows)
     assert "| relu-h32 | relu | 32 | 2 | 2 | 3.000 ± 1.414 | - | **85.000 ± 7.071** |" in table
     assert "| mish-h32 | mish | 32 | 2 | 2 | **1.500 ± 0.000 (-50.0%)** |" in table
