@@ -199,7 +199,9 @@ def _preamble(spec: SweepSpec, manifest: SweepManifest) -> str:
         f"# Decoder sweep on {Path(spec.sequence).resolve().name}", "",
         f"Preset `{spec.preset}`, {_seeds_text(spec.seeds)}, {len(manifest.runs)} runs"
         f"{f' ({failed} failed)' if failed else ''}; slam {code.package}{git}.",
-        f"Device: {'; '.join(devices) or 'unknown'}.",
+        f"Device: {'; '.join(devices) or 'unknown'}; {manifest.workers} {manifest.backend} "
+        f"workers x {manifest.threads_per_worker} threads (durations are wall times with "
+        "that many runs in parallel).",
         f"Overrides: {' '.join(spec.overrides) or 'none'}.", "",
         "Mean ± sample standard deviation over seeds; in brackets the difference of the mean "
         f"against `{BASELINE}` of the same width and depth. Lower is better except Comp. ratio; "
