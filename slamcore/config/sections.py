@@ -148,6 +148,9 @@ class MeshConfig:
     chunk: int = 65536
     cull: str = "none"  # none | frustum | occlusion (what the run's cameras saw)
     level: float = 0.0  # iso-level of the SDF in metres
+    #: Mesh only within about this distance (m) of the keyframes' observed depth points; 0 =
+    #: the whole scene bound (then unobserved space yields spurious surfaces).
+    observed_radius: float = 0.1
 
 
 @dataclass(frozen=True)

@@ -60,14 +60,24 @@ def evaluate_in_chunks(fn: PointFn, points_of: Callable[[slice], NDArray[np.floa
 
 
 def sdf_volume(sdf_fn: PointFn, bounds: NDArray[np.float64], voxel_size: float,
-               chunk: int = 65536) -> NDArray[np.float32]:
-    """The SDF sampled on the grid of `grid_shape`. Shape: -> (nx, ny, nz) float32."""
+               chunk: int = 65536, mask: NDArray[np.bool_] | None = None
+               ) -> NDArray[np.float32]:
+    """The SDF sampled on the grid of `grid_shape`; with `mask`, only at its True points (the
+    rest is left at +inf: free, never part of a surface). Shape: -> (nx, ny, nz) float32."""
     shape = grid_shape(bounds, voxel_size)
     origin = np.asarray(bounds, dtype=np.float64)[0]
-    n = shape[0] * shape[1] * shape[2]
-    flat = evaluate_in_chunks(sdf_fn, lambda s: grid_points(origin, voxel_size, shape, s),
-                              n, 1, chunk)
-    return flat.reshape(shape)
+    if mask is None:
+        n = shape[0] * shape[1] * shape[2]
+        flat = evaluate_in_chunks(sdf_fn, lambda s: grid_points(origin, voxel_size, shape, s),
+                                  n, 1, chunk)
+        return flat.reshape(shape)
+    if mask.shape != shape:
+        raise ConfigError(f"mesh mask {mask.shape} does not match the grid {shape}")
+    ijk = np.stack(np.nonzero(mask), axis=-1)
+    volume = np.full(shape, np.inf, dtype=np.float32)
+    volume[mask] = evaluate_in_chunks(sdf_fn, lambda s: origin + ijk[s] * voxel_size,
+                                      len(ijk), 1, chunk)
+    return volume
 
 
 def extract_mesh(
@@ -77,6 +87,7 @@ def extract_mesh(
     chunk: int = 65536,
     color_fn: PointFn | None = None,
     level: float = 0.0,
+    mask: NDArray[np.bool_] | None = None,
 ) -> TriangleMesh:
     """Triangle mesh of the `level` set of `sdf_fn` inside `bounds`, coloured by `color_fn`.
 
@@ -84,20 +95,28 @@ def extract_mesh(
     returns non-finite values.
     Shape: bounds (2, 3) min/max corner; sdf_fn (N, 3) -> (N,); color_fn (N, 3) -> (N, 3) in
     [0, 1] -> TriangleMesh with uint8 colours (None without color_fn).
+    With `mask` (nx, ny, nz) bool, e.g. `observed.observed_mask`, the SDF is evaluated and
+    meshed only at True grid points.
     Convention: metres; SDF positive in free space; normals point into free space.
     """
-    volume = sdf_volume(sdf_fn, bounds, voxel_size, chunk)
+    volume = sdf_volume(sdf_fn, bounds, voxel_size, chunk, mask)
     origin = np.asarray(bounds, dtype=np.float64)[0]
-    if not np.isfinite(volume).all():
+    known = volume[mask] if mask is not None else volume
+    if not np.isfinite(known).all():
         raise EvaluationError("the SDF returned non-finite values on the mesh grid")
-    lo, hi = float(volume.min()), float(volume.max())
+    if known.size == 0:
+        raise EvaluationError("no surface to mesh: no grid point is near an observation")
+    lo, hi = float(known.min()), float(known.max())
     if not lo < level < hi:
         raise EvaluationError(
             f"no surface to mesh: the SDF stays within [{lo:.4g}, {hi:.4g}] m, never crossing "
             f"{level} m, over bounds {np.round(bounds, 4).tolist()} at voxel {voxel_size} m"
         )
+    if mask is not None:
+        volume[~mask] = hi  # finite for marching cubes; masked cubes are skipped anyway
     verts, faces, _, _ = marching_cubes(volume, level=level, spacing=(voxel_size,) * 3,
-                                        gradient_direction="descent", allow_degenerate=False)
+                                        gradient_direction="descent", allow_degenerate=False,
+                                        mask=mask)
     vertices = verts.astype(np.float64) + origin
     log.debug("marching cubes: grid %s, %d vertices, %d faces", volume.shape, len(verts),
               len(faces))

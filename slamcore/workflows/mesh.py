@@ -16,7 +16,8 @@ from slamcore.formats.ply import write_ply
 from slamcore.formats.trajectory import read_tum
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import cull_mesh
-from slamcore.mesh.marching import extract_mesh
+from slamcore.mesh.marching import extract_mesh, grid_shape
+from slamcore.mesh.observed import observed_mask
 from slamcore.utils.runtime import resolve_device
 
 
@@ -44,9 +45,28 @@ def load_field(run: RunFolder, device: torch.device) -> tuple[SceneField, Sequen
     return field, seq
 
 
-def field_mesh(field: SceneField, bounds: np.ndarray, voxel: float, chunk: int) -> TriangleMesh:
-    """Marching cubes over `bounds` (2, 3) metres at `voxel` metres."""
+def observed_points(run: RunFolder) -> np.ndarray | None:
+    """World points of the keyframes' stored depth rays (final keyframe poses). Shape: (M, 3)."""
+    path = run.file("keyframes.npz")
+    if not path.is_file():
+        return None
+    with np.load(path) as kf:
+        if "depth" not in kf:
+            return None
+        valid = kf["depth"] > 0
+        cam = kf["dirs"][valid] * kf["depth"][valid, None]
+        pose = kf["poses"][kf["keyframe"][valid]]
+    return np.einsum("nij,nj->ni", pose[:, :3, :3], cam) + pose[:, :3, 3]
+
+
+def field_mesh(field: SceneField, bounds: np.ndarray, voxel: float, chunk: int,
+               observed: np.ndarray | None = None, radius: float = 0.0) -> TriangleMesh:
+    """Marching cubes over `bounds` (2, 3) metres at `voxel` metres; with `observed` points
+    (M, 3) and `radius` > 0, only near them."""
     device = next(field.parameters()).device
+    mask = None
+    if observed is not None and radius > 0:
+        mask = observed_mask(observed, bounds[0], voxel, grid_shape(bounds, voxel), radius)
 
     def sdf_fn(points: np.ndarray) -> np.ndarray:
         with torch.no_grad():
@@ -58,7 +78,7 @@ def field_mesh(field: SceneField, bounds: np.ndarray, voxel: float, chunk: int) 
             pts = torch.from_numpy(points).to(device, torch.float32)
             return field.query(pts).color.cpu().numpy()
 
-    return extract_mesh(sdf_fn, bounds, voxel, chunk=chunk, color_fn=color_fn)
+    return extract_mesh(sdf_fn, bounds, voxel, chunk=chunk, color_fn=color_fn, mask=mask)
 
 
 def cull_to_run_cameras(mesh: TriangleMesh, run: RunFolder, seq: Sequence, mode: str,
@@ -81,7 +101,7 @@ def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
     device = resolve_device(device_name)
     field, seq = load_field(run, device)
     mesh = field_mesh(field, np.asarray(seq.bounds), voxel or cfg.mesh.voxel_size,
-                      cfg.mesh.chunk)
+                      cfg.mesh.chunk, observed_points(run), cfg.mesh.observed_radius)
     mesh = cull_to_run_cameras(mesh, run, seq, cull or cfg.mesh.cull)
     path = write_ply(out or run.mesh_path, mesh)
     return MeshResult(path, len(mesh.vertices), len(mesh.faces))
