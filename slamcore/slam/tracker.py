@@ -80,6 +80,8 @@ class Tracker:
             loss = float(terms.total.detach())
             if loss < best_loss or not self.cfg.keep_best:
                 best_loss, best_pose = loss, pose.detach().clone()
+            if it == self.cfg.iterations:
+                break  # a last step would never be evaluated: skip its backward
             opt.zero_grad(set_to_none=True)
             terms.total.backward()
             before = (params.omega.detach().clone(), params.tau.detach().clone())

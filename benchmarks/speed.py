@@ -1,0 +1,290 @@
+"""Speed against quality, in one process and on the same frames (issue 6):
+
+  (a) `slam run` at the Co-SLAM budget (the sequence's dataset preset: `tum` or `synthetic`),
+  (b) `slam run --realtime --offline` (the `realtime` preset: as fast as it can, no drops),
+  (c) Open3D's classical pipeline: frame-to-frame RGB-D odometry + TSDF (benchmarks/classical.py).
+
+Prints frames per second (wall clock, end to end including frame loading and the first
+frame's mapping; "fps>0" leaves the first frame out), ATE RMSE against ground truth, mesh
+metrics when the sequence has a ground-truth mesh (accuracy, completion, ratio, depth L1),
+the ratios (b)/(c) and (b)/(a) of fps, and the device.
+
+    python benchmarks/speed.py                         # TUM fr1/rpy, 320x240, first 40 frames
+    python benchmarks/speed.py --sequence synthetic    # generator's warehouse with --noise
+    python benchmarks/speed.py --frames 150            # the whole TUM sequence (slow: see below)
+    python benchmarks/speed.py --skip coslam           # only (b) and (c)
+
+The Co-SLAM budget is slow on a CPU (about 1 s per frame plus 1000 first-frame iterations
+for TUM on 2 cores), so `--frames` cuts the sequence for all three methods; the default (40)
+keeps the whole benchmark within about 10-15 minutes on 2 idle cores. Sequences are prepared
+into OUT (default: a temporary folder) with slamcore.workflows.prepare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import torch
+
+from slamcore.config import EvalConfig, SlamConfig, build_config
+from slamcore.data.sequence import Sequence
+from slamcore.eval.report import Headline
+from slamcore.utils.runtime import device_name
+from slamcore.workflows.evaluate import evaluate_files, evaluate_run, read_sequence_info, run_cameras
+from slamcore.workflows.mesh import mesh_run
+from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.progress import ProgressEvent
+from slamcore.workflows.slam import SlamJob, run_job, suggest_preset
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+REALTIME = ["realtime.enabled=true", "realtime.offline=true"]
+
+
+def load_benchmark(name: str) -> ModuleType:
+    """benchmarks/NAME.py as a module (benchmarks/ is not a package)."""
+    key = f"benchmarks_{name}"
+    if key not in sys.modules:
+        spec = importlib.util.spec_from_file_location(key, Path(__file__).with_name(f"{name}.py"))
+        assert spec is not None and spec.loader is not None
+        sys.modules[key] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules[key])
+    return sys.modules[key]
+
+
+@dataclass(frozen=True)
+class MethodResult:
+    """One method's figures. Convention: metres, seconds, percent (completion ratio)."""
+
+    name: str
+    frames: int
+    fps: float
+    fps_after_first: float
+    duration_s: float
+    metrics: Headline
+    lost: int = 0
+    dropped: int = 0
+    device: str = ""
+    note: str = ""
+
+
+# ---------------------------------------------------------------- sequences
+
+
+def prepare_sequence(source: str, out: Path, frames: int | None, size: str | None,
+                     noise: bool = True, scene: str = "warehouse", seed: int = 0) -> Path:
+    """A prepared sequence in `out`: "synthetic" (the generator, rendered at `size`), "tum"
+    (../shared/data/tum_fr1_rpy_150), a folder of ../shared/data, or any dataset path; cut to
+    the first `frames` frames and resized to `size` (WxH). Reused when already there."""
+    if (out / "sequence.json").is_file():
+        return out
+    if source == "synthetic":
+        opts = PrepareOptions(frames=str(frames or 100), resize=size, noise=noise,
+                              scene=scene, seed=seed)
+        return prepare("synthetic", out, options=opts).sequence_dir
+    path = Path(source)
+    if source == "tum":
+        path = DATA / "tum_fr1_rpy_150"
+    elif not path.exists() and (DATA / source).is_dir():
+        path = DATA / source
+    opts = PrepareOptions(frames=f"0:{frames}:1" if frames else None, resize=size, seed=seed)
+    return prepare(path, out, options=opts).sequence_dir
+
+
+# ---------------------------------------------------------------- evaluation
+
+
+def eval_config(views: int, cull: str) -> EvalConfig:
+    return EvalConfig(n_views=views, cull=cull)
+
+
+def evaluate_outputs(seq_dir: Path, traj: Path, mesh: Path | None, cfg: EvalConfig,
+                     out_dir: Path) -> Headline:
+    """ATE (and mesh metrics when `mesh` and the sequence's GT mesh exist) of output files."""
+    info = read_sequence_info(seq_dir)
+    gt_mesh = info.gt_mesh if mesh is not None else None
+    cams = run_cameras(info, traj, cfg) if gt_mesh is not None else None
+    report = evaluate_files(mesh if gt_mesh is not None else None, gt_mesh,
+                            traj if info.gt_traj is not None else None, info.gt_traj, cfg,
+                            out_dir, cameras=cams)
+    return report.metrics.headline()
+
+
+# ---------------------------------------------------------------- methods
+
+
+class _FrameClock:
+    """Wall time of each progress event (one per frame), for fps after the first frame."""
+
+    def __init__(self) -> None:
+        self.start = time.perf_counter()
+        self.stamps: list[float] = []
+
+    def __call__(self, _: ProgressEvent) -> None:
+        self.stamps.append(time.perf_counter())
+
+    def fps_after_first(self) -> float:
+        if len(self.stamps) < 2:
+            return float("nan")
+        return (len(self.stamps) - 1) / (self.stamps[-1] - self.stamps[0])
+
+
+def run_neural(name: str, seq_dir: Path, cfg: SlamConfig, out_dir: Path, cfg_eval: EvalConfig,
+               mesh: bool = True, mesh_voxel: float | None = None) -> MethodResult:
+    """`slam run` (then `slam mesh` at `mesh_voxel` metres when the sequence has a GT mesh and
+    `mesh`), evaluated."""
+    run_dir = out_dir / name
+    clock = _FrameClock()
+    summary = run_job(SlamJob(seq_dir, run_dir, cfg, "slam"), clock)
+    mesh_path = None
+    note = ""
+    if mesh and read_sequence_info(seq_dir).gt_mesh is not None:
+        t0 = time.perf_counter()
+        mesh_path = mesh_run(run_dir, voxel=mesh_voxel).path
+        note = f"mesh {time.perf_counter() - t0:.1f} s"
+    metrics = evaluate_outputs(seq_dir, run_dir / "poses.tum", mesh_path, cfg_eval, run_dir)
+    return MethodResult(name, summary.frames, summary.fps, clock.fps_after_first(),
+                        summary.duration_s, metrics, summary.lost, summary.dropped,
+                        summary.device, note)
+
+
+def run_peer(seq_dir: Path, out_dir: Path, cfg_eval: EvalConfig, tsdf_depth_max: float,
+             mesh: bool = True, name: str = "open3d") -> MethodResult:
+    """Open3D odometry + TSDF on the same prepared frames, evaluated like the runs."""
+    classical = load_benchmark("classical")
+    opts = classical.ClassicalOptions(tsdf=mesh, tsdf_depth_max=tsdf_depth_max)
+    result = classical.run_classical(Sequence(seq_dir), opts)
+    written = classical.write_outputs(result, out_dir / name)
+    mesh_path = next((p for p in written if p.suffix == ".ply"), None)
+    metrics = evaluate_outputs(seq_dir, out_dir / name / "poses.tum", mesh_path, cfg_eval,
+                               out_dir / name)
+    after = (result.frames - 1) / max(result.duration_s - result.first_s, 1e-9)
+    note = (f"{1000 * result.odometry_s / result.frames:.0f} ms odometry + "
+            f"{1000 * result.integration_s / result.frames:.0f} ms TSDF per frame, "
+            f"{result.failures} odometry failures")
+    return MethodResult(name, result.frames, result.fps, after, result.duration_s, metrics,
+                        device=f"{device_name(torch.device('cpu'))}, open3d", note=note)
+
+
+# ---------------------------------------------------------------- report
+
+
+def cm(value: float | None) -> str:
+    return "-" if value is None or not np.isfinite(value) else f"{100 * value:.2f}"
+
+
+def format_table(columns: list[tuple[str, int]], cells: list[list[str]]) -> str:
+    """Fixed-width text table: (title, width) per column, first column left-aligned."""
+    def line(values: list[str]) -> str:
+        return "".join(v.ljust(w) if k == 0 else v.rjust(w)
+                       for k, (v, (_, w)) in enumerate(zip(values, columns)))
+    head = line([title for title, _ in columns])
+    return "\n".join([head, "-" * len(head), *(line(row) for row in cells)])
+
+
+COLUMNS = [("method", 12), ("frames", 7), ("fps", 8), ("fps>0", 8), ("time s", 9),
+           ("ATE cm", 9), ("acc cm", 9), ("comp cm", 9), ("ratio %", 9), ("dL1 cm", 9),
+           ("lost", 6), ("drop", 6)]
+
+
+def table(rows: list[MethodResult]) -> str:
+    """One row per method."""
+    cells = []
+    for r in rows:
+        m = r.metrics
+        ratio = "-" if m.completion_ratio is None else f"{m.completion_ratio:.1f}"
+        cells.append([r.name, str(r.frames), f"{r.fps:.2f}", f"{r.fps_after_first:.2f}",
+                      f"{r.duration_s:.1f}", cm(m.ate_rmse_m), cm(m.accuracy_m),
+                      cm(m.completion_m), ratio, cm(m.depth_l1_m), str(r.lost),
+                      str(r.dropped)])
+    return format_table(COLUMNS, cells)
+
+
+def ratios(rows: dict[str, MethodResult]) -> list[str]:
+    out = []
+    rt = rows.get("realtime")
+    for other, label in (("open3d", "(b)/(c)"), ("coslam", "(b)/(a)")):
+        if rt is not None and other in rows:
+            out.append(f"fps {label} realtime/{other}: {rt.fps / rows[other].fps:.2f} "
+                       f"(after the first frame {rt.fps_after_first / rows[other].fps_after_first:.2f})")
+            a, b = rt.metrics.ate_rmse_m, rows[other].metrics.ate_rmse_m
+            if a is not None and b:
+                out.append(f"ATE {label} realtime/{other}: {a / b:.2f}")
+    return out
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sequence", default="tum",
+                    help="tum (fr1/rpy), synthetic, a ../shared/data folder or a dataset path")
+    ap.add_argument("--frames", type=int, default=40,
+                    help="first N frames for all methods (default 40: ~10-15 min on 2 cores)")
+    ap.add_argument("--size", default="320x240", help="working resolution WxH")
+    ap.add_argument("--scene", default="warehouse", help="synthetic scene")
+    ap.add_argument("--no-noise", action="store_true", help="synthetic without sensor noise")
+    ap.add_argument("--out", type=Path, default=None, help="folder for sequences and runs")
+    ap.add_argument("--coslam-preset", default=None, help="(a)'s preset (default: from data)")
+    ap.add_argument("--realtime-preset", default="realtime")
+    ap.add_argument("--set", dest="sets", action="append", default=[],
+                    help="override for (b), e.g. --set tracking.frontend=open3d")
+    ap.add_argument("--coslam-set", action="append", default=[], help="override for (a)")
+    ap.add_argument("--skip", action="append", default=[], choices=["coslam", "realtime", "open3d"])
+    ap.add_argument("--views", type=int, default=100, help="depth L1 views (Co-SLAM: 1000)")
+    ap.add_argument("--cull", default="occlusion", help="mesh culling: none|frustum|occlusion")
+    ap.add_argument("--no-mesh", action="store_true", help="skip meshes and mesh metrics")
+    ap.add_argument("--mesh-voxel", type=float, default=0.04,
+                    help="marching-cubes voxel of the neural meshes (m; DESIGN: 0.02, ~2 min "
+                         "each for the synthetic warehouse on 2 cores)")
+    return ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    out = args.out or Path(tempfile.mkdtemp(prefix="slam-speed-"))
+    tag = f"{Path(args.sequence).name}_{args.frames}_{args.size}"
+    seq_dir = prepare_sequence(args.sequence, out / "sequences" / tag, args.frames, args.size,
+                               noise=not args.no_noise, scene=args.scene)
+    seq = Sequence(seq_dir)
+    coslam_cfg = build_config(args.coslam_preset or suggest_preset(seq_dir),
+                              overrides=args.coslam_set)
+    print(f"sequence {seq_dir} ({seq.name}): {len(seq)} frames at "
+          f"{seq.intrinsics.width}x{seq.intrinsics.height}; (a) preset {coslam_cfg.preset}, "
+          f"(b) preset {args.realtime_preset} --realtime --offline {' '.join(args.sets)}; "
+          f"torch threads {torch.get_num_threads()}; neural meshes at {args.mesh_voxel} m, "
+          f"Open3D TSDF at 0.02 m; depth L1 over {args.views} views, {args.cull} culling",
+          flush=True)
+    cfg_eval = eval_config(args.views, args.cull)
+    runs = out / "runs" / tag
+    rows: dict[str, MethodResult] = {}
+    if "open3d" not in args.skip:
+        rows["open3d"] = run_peer(seq_dir, runs, cfg_eval, coslam_cfg.render.far,
+                                  not args.no_mesh)
+        print(table([rows["open3d"]]), flush=True)
+    if "realtime" not in args.skip:
+        cfg = build_config(args.realtime_preset, overrides=REALTIME + args.sets)
+        rows["realtime"] = run_neural("realtime", seq_dir, cfg, runs, cfg_eval, not args.no_mesh,
+                                      args.mesh_voxel)
+        print(table([rows["realtime"]]), flush=True)
+    if "coslam" not in args.skip:
+        rows["coslam"] = run_neural("coslam", seq_dir, coslam_cfg, runs, cfg_eval,
+                                    not args.no_mesh, args.mesh_voxel)
+    print()
+    print(table([rows[k] for k in ("coslam", "realtime", "open3d") if k in rows]))
+    for r in rows.values():
+        print(f"{r.name}: {r.device}{'; ' + r.note if r.note else ''}")
+    for line in ratios(rows):
+        print(line)
+    print(f"outputs in {runs}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
