@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from slamcore.formats.jsonfile import read_json_object
 from slamcore.errors import DataError, FormatError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.utils.atomic import atomic_write_text
@@ -135,14 +136,7 @@ def write_meta(path: Path, meta: SequenceMeta) -> Path:
 def read_meta(path: Path) -> SequenceMeta:
     """Read and validate `sequence.json`; raises `FormatError` naming the file and key."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FormatError(f"{path} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise FormatError(f"{path} must hold a JSON object")
+    data = read_json_object(path, "sequence metadata")
     version = data.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION or version < 1:
         raise FormatError(f"{path}: unsupported sequence format_version {version!r} "

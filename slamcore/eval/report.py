@@ -16,7 +16,7 @@ from typing import Any
 
 from slamcore.errors import FormatError
 from slamcore.eval.depth import DepthResult
-from slamcore.eval.jsonfile import read_json_object
+from slamcore.formats.jsonfile import read_json_object
 from slamcore.eval.reconstruction import ReconstructionResult
 from slamcore.eval.timing import TimingResult
 from slamcore.eval.trajectory import AteResult, ErrorStats, RpeResult

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slamcore.errors import FormatError
-from slamcore.eval.jsonfile import read_json_object
+from slamcore.formats.jsonfile import read_json_object
 
 
 @dataclass(frozen=True)
