@@ -1,4 +1,5 @@
-"""Reading the small JSON files of the evaluation (timing log, metrics, manifest)."""
+"""Reading small JSON files (sequence metadata, run manifests, timing logs, metrics) with
+errors that name the file."""
 
 from __future__ import annotations
 
