@@ -15,7 +15,7 @@ from torch import Tensor, nn
 from slamcore.config import SlamConfig
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.slam.frames import FrameTensors, sample_pixels
-from slamcore.slam.frontend import build_frontend
+from slamcore.slam.frontend import build_frontend, nearest_rigid
 from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.mapper import Mapper
 from slamcore.slam.objective import Objective
@@ -81,10 +81,10 @@ class SlamSystem:
         prev = self.graph.last(kf, 1)
         assert prev is not None  # the first frame is never predicted
         cv = self.graph.last(kf, 2) if self.cfg.tracking.constant_velocity else None
-        prediction = constant_velocity(prev, cv)
+        prediction = nearest_rigid(constant_velocity(prev, cv))
         if self.frontend is None:
             return prediction
-        return self.frontend.guess(frame, prev, prediction)
+        return nearest_rigid(self.frontend.guess(frame, prev, prediction))
 
     def process(self, frame: FrameTensors, known_pose: Tensor | None) -> FrameReport:
         """Process the next frame; `known_pose` is used for the first frame and in MAP mode."""
