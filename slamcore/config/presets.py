@@ -98,17 +98,32 @@ def tiny() -> SlamConfig:
 
 
 def realtime() -> SlamConfig:
-    """Live-rate budget on a CPU (issue 6): 320x240 working resolution, few rays and samples
-    per tracking iteration, short mapping steps. Replica-like weights."""
+    """Live-rate budget on a CPU (issue 6): 320x240 working resolution; tracking by Open3D
+    RGB-D odometry against the previous frame (the front end), checked by one neural loss
+    evaluation (the lost-frame test); the field maps with an 8-level 2^14 hash grid in short
+    steps without the smoothness patch. Replica-like weights.
+
+    Measured levers (2 shared cores; benchmarks/speed.py and the helper's report): the front
+    end halves ATE on synthetic data and turns a lost TUM fr1/rpy run (143 cm) into 5-7 cm;
+    neural iterations after it (tracking.iterations=6: ~35 ms a frame) pay only on fast
+    rotation (rpy 7.4 -> 5.4 cm) and hurt elsewhere (synthetic 0.24 -> 1.2 cm, fr1/xyz
+    0.56 -> 1.4 cm); the smoothness patch (32^3 points per mapping iteration) cost ~30 ms a
+    frame for no ATE gain; 8 levels x 2^14 instead of 16 x 2^16 saves ~35 ms a frame at equal
+    ATE; 3 mapping iterations of 512 rays instead of 5 of 1024 save ~40 ms (with 3 < the pose
+    update interval the keyframe poses are not refined: odometry-grade poses came out better
+    than this short bundle adjustment's); early stopping and bf16 MLPs did not pay."""
     base = synthetic()
+    enc = dataclasses.replace(base.field.encoding, n_levels=8, log2_table_size=14)
     return dataclasses.replace(
         base,
         preset="realtime",
+        field=dataclasses.replace(base.field, encoding=enc),
         render=dataclasses.replace(base.render, n_uniform=12, n_surface=11),
-        tracking=dataclasses.replace(base.tracking, iterations=6, n_rays=256, border=10,
-                                     lr_rot=2e-3, lr_trans=2e-3),
-        mapping=dataclasses.replace(base.mapping, first_iterations=100, iterations=5,
-                                    n_rays=1024, min_current_rays=64),
+        losses=dataclasses.replace(base.losses, smooth=0.0),
+        tracking=dataclasses.replace(base.tracking, iterations=1, n_rays=256, border=10,
+                                     lr_rot=2e-3, lr_trans=2e-3, frontend="open3d"),
+        mapping=dataclasses.replace(base.mapping, first_iterations=60, iterations=3,
+                                    n_rays=512, min_current_rays=64),
         realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
     )
 
