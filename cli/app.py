@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
-import typer
+import os
 
-from cli import evaluate, prepare, stages, sweep
+# OpenMP threads that spin while waiting cost up to 7x wall time on a busy CPU (measured on
+# the 2-core CI machine); must be set before torch is imported. Users may override it.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import typer  # noqa: E402
+
+from cli import evaluate, prepare, stages, sweep  # noqa: E402
 from cli.common import setup_logging
 
 app = typer.Typer(
