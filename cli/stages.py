@@ -155,7 +155,10 @@ def register(app: typer.Typer) -> None:
         """The main job on the bundled sample data: run, mesh and evaluate, then print the
         headline figures."""
         seq = default_sequence()
-        cfg = _config(seq, preset, None, None, None, None, None, device, None, sets, None)
+        # offline: every frame, so the demo's figures do not depend on the machine's load
+        offline = ["realtime.offline=true"] if preset == "realtime" else []
+        cfg = _config(seq, preset, None, None, None, None, None, device, None,
+                      offline + list(sets or []), None)
         with _progress_bar("demo") as bar:
             task = bar.add_task("demo", total=None, info="")
             result = demo(seq, out_dir, cfg, views, lambda ev: bar.update(
