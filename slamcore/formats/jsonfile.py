@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from slamcore.errors import FormatError, SlamError
+from slamcore.formats.text import read_text
 
 
 def read_json_object(path: Path, what: str, error: type[SlamError] = FormatError
@@ -15,10 +16,8 @@ def read_json_object(path: Path, what: str, error: type[SlamError] = FormatError
     """The JSON object in `path`; raises `error` naming `what` and the file."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise error(f"{what} {path} does not exist") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        data = json.loads(read_text(path, what, error))
+    except json.JSONDecodeError as exc:
         raise error(f"{what} {path} is not valid JSON: {exc}") from None
     if not isinstance(data, dict):
         raise error(f"{what} {path} must hold a JSON object")

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.errors import FormatError
+from slamcore.formats.text import read_text
 from slamcore.geometry.quaternion import is_rigid, pose_from_tq, pose_to_tq
 from slamcore.utils.atomic import atomic_write_text
 
@@ -47,12 +48,7 @@ def _check_rigid(poses: NDArray[np.float64], path: Path, lines: list[int]) -> No
 
 
 def _numeric_rows(path: Path, width: int) -> tuple[NDArray[np.float64], list[int]]:
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise FormatError(f"trajectory file {path} does not exist") from None
-    except UnicodeDecodeError:
-        raise FormatError(f"trajectory file {path} is not text") from None
+    text = read_text(path, "trajectory file")
     rows, lines = [], []
     for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.replace(",", " ").strip()
@@ -118,10 +114,7 @@ def read_matrix_rows(path: Path) -> NDArray[np.float64]:
     """Read one 4x4 pose per line as 16 numbers (NICE-SLAM `traj.txt`). Shape: (N, 4, 4).
 
     Non-finite poses are kept (as in ScanNet's invalid frames) for the caller to mark."""
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise FormatError(f"trajectory file {path} does not exist") from None
+    text = read_text(path, "trajectory file")
     rows = []
     for number, raw in enumerate(text.splitlines(), start=1):
         parts = raw.split()

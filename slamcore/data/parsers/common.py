@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.data.frame import Frame
+from slamcore.formats.text import read_text
 from slamcore.errors import DataError, FormatError
 from slamcore.formats.images import read_depth, read_rgb
 from slamcore.geometry.intrinsics import Intrinsics
@@ -128,12 +129,7 @@ def apply_camera_flags(intr: Intrinsics, opts: ParserOptions) -> Intrinsics:
 def read_matrix_text(path: Path, rows: int, cols: int) -> NDArray[np.float64]:
     """A `rows` x `cols` matrix of whitespace-separated numbers (inf/nan allowed; the caller
     decides). Shape: (rows, cols)."""
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise DataError(f"{path} does not exist") from None
-    except UnicodeDecodeError:
-        raise FormatError(f"{path} is not a text file") from None
+    text = read_text(path, "matrix file", DataError)
     try:
         values = [float(v) for v in text.replace(",", " ").split()]
     except ValueError:
