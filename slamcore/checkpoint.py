@@ -151,10 +151,9 @@ def check_compatible(manifest: Manifest, cfg: SlamConfig, fingerprint: str,
             "use a new -o folder"
         )
     old = manifest.slam_config()
-    for key in ("field",):
-        if to_dict(getattr(old, key)) != to_dict(getattr(cfg, key)):
-            raise ConfigError(
-                f"run folder {run_path} was made with different '{key}' settings "
-                f"(decoder {old.field.decoder.name}, hidden {old.field.decoder.sdf_hidden}); "
-                "resume it without changing them, or use a new -o folder"
-            )
+    if to_dict(old.field) != to_dict(cfg.field):
+        raise ConfigError(
+            f"run folder {run_path} was made with different 'field' settings "
+            f"(decoder {old.field.decoder.name}, hidden {old.field.decoder.sdf_hidden}); "
+            "resume it without changing them, or use a new -o folder"
+        )

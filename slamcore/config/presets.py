@@ -216,6 +216,7 @@ def validate(cfg: SlamConfig) -> SlamConfig:
         "mapping.keyframe_every": cfg.mapping.keyframe_every,
         "mapping.map_every": cfg.mapping.map_every,
         "mesh.voxel_size": cfg.mesh.voxel_size,
+        "system.checkpoint_every": cfg.system.checkpoint_every,
     }
     for key, value in positive.items():
         if value <= 0:

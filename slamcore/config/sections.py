@@ -198,7 +198,6 @@ class SystemConfig:
     device: str = "auto"  # auto | cpu | cuda
     threads: int = 0  # 0 = torch default
     checkpoint_every: int = 1  # mapping steps between checkpoints
-    mixed_precision: bool = False
 
 
 @dataclass(frozen=True)

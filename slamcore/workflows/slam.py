@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from slamcore.checkpoint import Manifest, Progress, RunFolder, check_compatible
+from slamcore.checkpoint import Manifest, RunFolder, check_compatible
 from slamcore.config import SlamConfig, to_dict
-from slamcore.data.sequence import Sequence
-from slamcore.errors import DataError, RunFolderError
+from slamcore.data.sequence import Sequence, match_timestamps
+from slamcore.eval.trajectory import ate
+from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.field.field import SceneField
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
-from slamcore.geometry.align import umeyama
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
@@ -96,16 +96,12 @@ def working_sequence(seq: Sequence, cfg: SlamConfig) -> Sequence:
 
 
 def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
-    """Poses used for MAP mode / the first frame: GT, or another run's estimate."""
+    """Poses used for MAP mode / the first frame: GT, or another run's estimate (NaN for
+    frames that run did not process)."""
     if job.mode != Mode.MAP or job.poses == "gt":
         return seq.gt_poses
-    traj = read_tum(RunFolder(Path(job.poses)).poses_path)
-    lookup = {round(t, 6): p for t, p in zip(traj.timestamps, traj.poses)}
-    poses = np.full((len(seq), 4, 4), np.nan)
-    for i, t in enumerate(seq.timestamps):
-        if round(float(t), 6) in lookup:
-            poses[i] = lookup[round(float(t), 6)]
-    return poses
+    path = RunFolder(Path(job.poses)).poses_path
+    return match_timestamps(seq.timestamps, read_tum(path), path)
 
 
 def check_cameras_in_bounds(seq: Sequence, poses: np.ndarray | None) -> None:
@@ -178,19 +174,26 @@ class LiveClock:
 
 
 def _ate(system: SlamSystem, seq: Sequence) -> float:
-    """Current ATE RMSE (rigid alignment) against GT, NaN when not computable."""
-    gt = seq.gt_poses
-    if gt is None:
+    """Current ATE RMSE (rigid alignment, eval.trajectory.ate) against GT; NaN when fewer
+    than 3 processed frames have ground truth."""
+    gt, valid = seq.gt_poses, seq.gt_valid
+    stamps, est = system.trajectory()
+    if gt is None or len(stamps) < 3:
         return float("nan")
-    _, est = system.trajectory()
-    ids = system.graph.frame_ids
-    ref = gt[ids][:, :3, 3]
-    ok = np.isfinite(ref).all(1)
-    if ok.sum() < 3:
+    try:
+        result = ate(Trajectory(seq.timestamps[valid], gt[valid]),
+                     Trajectory(np.asarray(stamps), est.cpu().double().numpy()))
+    except EvaluationError:
         return float("nan")
-    e = est.cpu().double().numpy()[:, :3, 3][ok]
-    aligned = umeyama(e, ref[ok]).apply(e)
-    return float(np.sqrt(((aligned - ref[ok]) ** 2).sum(1).mean()))
+    return result.rmse
+
+
+def _checkpoint_due(system: SlamSystem, report: FrameReport) -> bool:
+    """After every `system.checkpoint_every`-th mapping step (the first frame's included)."""
+    if not report.mapped:
+        return False
+    step = (system.counters.processed - 1) // system.cfg.mapping.map_every
+    return step % system.cfg.system.checkpoint_every == 0
 
 
 def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
@@ -285,7 +288,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
             loop.next_frame = newest  # the first frame's initial mapping
         report = _step(seq, system, known, loop, device)
         budget -= 1
-        if report is not None and (report.mapped or loop.next_frame == len(seq)):
+        if report is not None and (_checkpoint_due(system, report) or
+                                   loop.next_frame == len(seq)):
             written = _save(run, manifest, system, loop, finished=False)
         _emit(progress, job, seq, system, loop, report)
     finished = loop.next_frame >= len(seq)
