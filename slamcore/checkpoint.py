@@ -18,7 +18,7 @@ from typing import Any
 import torch
 
 from slamcore import __version__
-from slamcore.config import SlamConfig, from_dict, to_dict
+from slamcore.config import SlamConfig, drop_retired, from_dict, to_dict
 from slamcore.errors import ConfigError, RunFolderError
 from slamcore.utils.atomic import atomic_write_bytes, atomic_write_text
 
@@ -50,7 +50,7 @@ class Manifest:
     progress: Progress = field(default_factory=Progress)
 
     def slam_config(self) -> SlamConfig:
-        return from_dict(SlamConfig, self.config)
+        return from_dict(SlamConfig, drop_retired(self.config))
 
 
 def _manifest_from_json(data: dict[str, Any], path: Path) -> Manifest:

@@ -10,7 +10,7 @@ import torch
 
 from slamcore.checkpoint import FORMAT_VERSION, Manifest, RunFolder
 from slamcore.config import preset, to_dict
-from slamcore.errors import RunFolderError
+from slamcore.errors import ConfigError, RunFolderError
 
 
 def _manifest() -> Manifest:
@@ -24,6 +24,20 @@ def test_manifest_round_trips_with_the_full_config(tmp_path: Path) -> None:
     again = run.read_manifest()
     assert again == _manifest()
     assert again.slam_config() == preset("tiny")
+
+
+def test_a_manifest_with_a_retired_key_still_reads_but_an_unknown_key_does_not(
+        tmp_path: Path) -> None:
+    run = RunFolder(tmp_path)
+    run.write_manifest(_manifest())
+    data = json.loads((tmp_path / "manifest.json").read_text())
+    data["config"]["system"]["mixed_precision"] = False  # written by earlier versions
+    (tmp_path / "manifest.json").write_text(json.dumps(data))
+    assert run.read_manifest().slam_config() == preset("tiny")
+    data["config"]["system"]["made_up"] = 1
+    (tmp_path / "manifest.json").write_text(json.dumps(data))
+    with pytest.raises(ConfigError, match="system.made_up"):
+        run.read_manifest().slam_config()
 
 
 def test_an_incompatible_format_version_is_refused(tmp_path: Path) -> None:

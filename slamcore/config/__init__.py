@@ -30,6 +30,7 @@ from slamcore.config.sections import (
 )
 from slamcore.config.serialize import (
     apply_overrides,
+    drop_retired,
     from_dict,
     from_json,
     load_toml,
@@ -42,8 +43,8 @@ __all__ = [
     "DECODER_PRESETS", "PRESETS", "SINGLE_ACTIVATIONS", "THESIS_RULE", "DecoderConfig",
     "EncodingConfig", "EvalConfig", "FieldConfig", "LossConfig", "MappingConfig", "MeshConfig",
     "RealtimeConfig", "RenderConfig", "SlamConfig", "SystemConfig", "TrackingConfig",
-    "apply_overrides", "build_config", "decoder_preset", "from_dict", "from_json", "load_toml",
-    "merge", "preset", "to_dict", "to_json", "validate",
+    "apply_overrides", "build_config", "decoder_preset", "drop_retired", "from_dict",
+    "from_json", "load_toml", "merge", "preset", "to_dict", "to_json", "validate",
 ]
 
 

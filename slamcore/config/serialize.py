@@ -17,6 +17,10 @@ from slamcore.errors import ConfigError
 
 T = TypeVar("T")
 
+#: Keys that earlier versions wrote into run manifests and this one no longer has (dotted).
+#: `drop_retired` removes them so old run folders stay readable; nothing else is tolerated.
+RETIRED_KEYS: tuple[str, ...] = ("system.mixed_precision",)
+
 
 def to_dict(cfg: Any) -> dict[str, Any]:
     """Nested plain dict of a config dataclass (JSON-serialisable)."""
@@ -71,6 +75,16 @@ def _build(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
         )
     kwargs = {k: _coerce(v, types_[k], prefix + k) for k, v in data.items()}
     return cls(**kwargs)
+
+
+def drop_retired(data: dict[str, Any]) -> dict[str, Any]:
+    """A copy of the plain config `data` without the `RETIRED_KEYS` it carries."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for dotted in RETIRED_KEYS:
+        section, key = dotted.split(".")
+        if isinstance(out.get(section), dict):
+            out[section].pop(key, None)
+    return out
 
 
 def from_dict(cls: type[T], data: dict[str, Any]) -> T:
