@@ -9,12 +9,14 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 # shellcheck disable=SC1091
 . "$VENV/bin/activate"
+# The stamp names the checkout the editable install points at: a venv shared with another
+# clone (SLAM_VENV) is re-pointed here instead of silently running the other clone's code.
 STAMP="$VENV/.slam-installed"
-if [ ! -f "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt "$STAMP" ]; then
+if [ ! -f "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt "$STAMP" ] || [ "$(cat "$STAMP")" != "$ROOT" ]; then
   python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
   python -c "import torch" 2>/dev/null || python -m pip install -q "torch==2.13.0"
   python -m pip install -q -e "$ROOT[test]"
-  touch "$STAMP"
+  echo "$ROOT" > "$STAMP"
 fi
 # tcmalloc makes eager PyTorch up to 2x faster on CPU (DESIGN.md section 9), when present.
 for lib in /usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4 /usr/lib/aarch64-linux-gnu/libtcmalloc_minimal.so.4; do
