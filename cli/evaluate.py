@@ -42,7 +42,8 @@ def _files(target: Optional[Path], gt: Optional[Path], traj: Optional[Path],
     cameras = None
     if sequence is not None and target is not None:
         info = read_sequence_info(sequence)
-        gt_traj = gt_traj or info.gt_traj
+        if traj is not None:  # the sequence's ground truth scores a given trajectory
+            gt_traj = gt_traj or info.gt_traj
         cameras = run_cameras(info, traj, cfg)
     return evaluate_files(target, gt, traj, gt_traj, cfg, metrics.parent, cameras=cameras,
                           metrics_path=metrics, label=stem)

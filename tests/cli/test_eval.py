@@ -49,6 +49,18 @@ def test_eval_files_with_output_path(tmp_path: Path) -> None:
     assert (tmp_path / "out" / "mesh_error.png").exists()
 
 
+def test_eval_mesh_alone_culled_by_a_sequence_with_ground_truth(tmp_path: Path) -> None:
+    seq = make_sequence(tmp_path)  # it has groundtruth.tum, which must not demand --traj
+    run = make_run(tmp_path, seq, "run", noise=0.01, offset=0.0)
+    out = tmp_path / "mesh-only.json"
+    result = _invoke(str(run / "mesh.ply"), "--gt", str(seq / "gt_mesh.ply"),
+                     "--sequence", str(seq), "-o", str(out), *FAST)
+    assert result.exit_code == 0, result.output
+    data = json.loads(out.read_text())
+    assert "ate_rmse_m" not in data and data["accuracy_m"] is not None
+    assert data["detail"]["reconstruction"]["cull"] == "occlusion"
+
+
 def test_eval_compare(tmp_path: Path) -> None:
     seq = make_sequence(tmp_path)
     runs = [make_run(tmp_path, seq, f"r{k}", noise=0.01 * (k + 1), offset=0.0) for k in range(2)]
