@@ -10,6 +10,7 @@
 
     python benchmarks/mapping_quality.py [--frames 200] [--size 640x480] [--scene warehouse]
         [--preset synthetic] [--tum-preset tum] [--out bench-out/mapping] [--skip-tum]
+        [--skip-synthetic] [--tum-stride 4]
 """
 
 from __future__ import annotations
@@ -50,8 +51,9 @@ def synthetic_mapping(args: argparse.Namespace, out: Path) -> dict[str, float]:
             "depth_l1_cm": 100 * head.depth_l1_m if head.depth_l1_m is not None else float("nan")}
 
 
-def training_depth_l1(run: Path, uniform: int | None) -> float:
-    """Mean |rendered - input| depth (metres) over valid pixels of every training frame."""
+def training_depth_l1(run: Path, uniform: int | None, stride: int) -> float:
+    """Mean |rendered - input| depth (metres) over the valid pixels of every training frame
+    (every `stride`-th pixel in both directions: a regular subsample)."""
     field, seq = load_field(RunFolder(run), torch.device("cpu"))
     cfg = RunFolder(run).read_manifest().slam_config()
     render = cfg.render if uniform is None else dataclasses.replace(
@@ -60,11 +62,13 @@ def training_depth_l1(run: Path, uniform: int | None) -> float:
     for i in range(len(seq)):
         frame = seq.frame(i)
         depth = torch.from_numpy(frame.depth)
+        sub = depth[::stride, ::stride]
         pose = torch.from_numpy(seq.gt_poses[i]).float()
         guide = depth if uniform is None else None
-        img = render_image(field, seq.intrinsics, pose, render, cfg.field.truncation, guide)
-        valid = depth > 0
-        total += float((img.depth[valid] - depth[valid]).abs().sum())
+        img = render_image(field, seq.intrinsics, pose, render, cfg.field.truncation, guide,
+                           stride=stride)
+        valid = sub > 0
+        total += float((img.depth[valid] - sub[valid]).abs().sum())
         count += int(valid.sum())
     return total / max(count, 1)
 
@@ -79,8 +83,9 @@ def tum_depth(args: argparse.Namespace, out: Path) -> dict[str, float]:
     run = out / f"map-tum-xyz-{args.tum_preset}"
     summary = run_job(SlamJob(seq, run, build_config(args.tum_preset), "map"))
     return {"frames": summary.frames, "map_s": summary.duration_s,
-            "depth_l1_guided_cm": 100 * training_depth_l1(run, None),
-            "depth_l1_uniform256_cm": 100 * training_depth_l1(run, 256)}
+            "pixel_stride": args.tum_stride,
+            "depth_l1_guided_cm": 100 * training_depth_l1(run, None, args.tum_stride),
+            "depth_l1_uniform256_cm": 100 * training_depth_l1(run, 256, args.tum_stride)}
 
 
 def main() -> None:
@@ -93,14 +98,19 @@ def main() -> None:
     parser.add_argument("--views", type=int, default=200, help="depth-L1 virtual views")
     parser.add_argument("--out", type=Path, default=Path("bench-out/mapping"))
     parser.add_argument("--skip-tum", action="store_true")
+    parser.add_argument("--tum-stride", type=int, default=4,
+                        help="depth L1 on every N-th pixel in both directions (1: all; 4 "
+                             "renders 1/16 of the pixels, ~4 min on 2 cores)")
+    parser.add_argument("--skip-synthetic", action="store_true")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    syn = synthetic_mapping(args, args.out)
-    print(f"synthetic {args.scene} {args.frames} frames {args.size}, preset {args.preset}, GT "
-          "poses (targets: acc, comp < 1.5 cm; ratio > 97 %):")
-    for key, value in syn.items():
-        print(f"  {key:>24}: {value:.3f}")
+    if not args.skip_synthetic:
+        syn = synthetic_mapping(args, args.out)
+        print(f"synthetic {args.scene} {args.frames} frames {args.size}, preset {args.preset}, "
+              "GT poses (targets: acc, comp < 1.5 cm; ratio > 97 %):")
+        for key, value in syn.items():
+            print(f"  {key:>24}: {value:.3f}")
     if not args.skip_tum:
         tum = tum_depth(args, args.out)
         print(f"tum_fr1_xyz_37, preset {args.tum_preset}, GT poses (target: depth L1 < 2 cm):")

@@ -116,12 +116,13 @@ def sample_pixels(
     return flat % inner_w + border, flat // inner_w + border
 
 
-def pixel_grid(height: int, width: int, device: torch.device | None = None) -> tuple[Tensor, Tensor]:
-    """Every pixel of an image, row-major (v slow, u fast).
+def pixel_grid(height: int, width: int, device: torch.device | None = None,
+               stride: int = 1) -> tuple[Tensor, Tensor]:
+    """Every `stride`-th pixel of an image in both directions (all of them by default),
+    row-major (v slow, u fast).
 
-    Shape: -> u (H*W,), v (H*W,) int64.
+    Shape: -> u (h*w,), v (h*w,) int64 with h = ceil(H/stride), w = ceil(W/stride).
     """
-    v, u = torch.meshgrid(
-        torch.arange(height, device=device), torch.arange(width, device=device), indexing="ij"
-    )
+    v, u = torch.meshgrid(torch.arange(0, height, stride, device=device),
+                          torch.arange(0, width, stride, device=device), indexing="ij")
     return u.reshape(-1), v.reshape(-1)

@@ -87,12 +87,16 @@ def render_image(
     truncation: float,
     guide_depth: Tensor | None = None,
     chunk: int | None = None,
+    stride: int = 1,
 ) -> RenderedImage:
-    """Render a full view without gradient, `chunk` rays at a time (default cfg.eval_chunk).
+    """Render a view without gradient, `chunk` rays at a time (default cfg.eval_chunk): every
+    pixel, or every `stride`-th pixel in both directions (a regular subsample, for cheap
+    whole-image statistics).
 
     Without `guide_depth` every sample is spread over [near, far]; with it (a measured depth
     map) the surface samples gather around it, as during training. No jitter.
-    Shape: c2w (4, 4); guide_depth (H, W) or None -> RenderedImage of intr.height x intr.width.
+    Shape: c2w (4, 4); guide_depth (H, W) or None -> RenderedImage of
+    ceil(intr.height / stride) x ceil(intr.width / stride).
     Convention: c2w camera-to-world (OpenCV axes), metres.
     """
     height, width = intr.height, intr.width
@@ -101,7 +105,8 @@ def render_image(
                          f"{width}x{height} camera")
     size = chunk or cfg.eval_chunk
     with torch.no_grad():
-        u, v = pixel_grid(height, width, c2w.device)
+        u, v = pixel_grid(height, width, c2w.device, stride)
+        height, width = len(range(0, height, stride)), len(range(0, width, stride))
         rays = rays_from_pixels(intr, c2w, u, v, depth=guide_depth)
         parts = [render_rays(field, rays.select(s), cfg, truncation) for s in chunks(len(rays), size)]
         rgb = torch.cat([p.rgb for p in parts]).reshape(height, width, 3)

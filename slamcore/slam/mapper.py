@@ -6,6 +6,7 @@ Convention: poses are c2w 4x4; the first keyframe's pose is held fixed (gauge).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -82,27 +83,57 @@ class Mapper:
             n_free = len(fixed) - 2
         else:
             n_free = len(fixed) - n_fixed
+        n_cur = max(self.cfg.min_current_rays, self.cfg.n_rays // (len(keyframes) + 1))
+        final, loss = self._joint(fixed, n_fixed, n_free, self.cfg.iterations,
+                                  lambda poses: self._ba_loss(poses, keyframes, frame, n_cur))
+        return MapResult(loss=loss, iterations=self.cfg.iterations,
+                         keyframe_poses=final[:-1], current_pose=final[-1])
+
+    def refine(self, keyframes: KeyframeStore, iterations: int, optimise_poses: bool,
+               on_step: Callable[[int, float], None] | None = None) -> MapResult:
+        """Final refinement after the last frame: `iterations` of rays from the keyframes
+        only, with their poses but the first refined when `optimise_poses` (on the same
+        schedule as `optimise`). `on_step(done, loss)` is called after each iteration.
+        Shape: MapResult.current_pose is the last keyframe's pose."""
+        fixed = keyframes.poses
+        n_fixed = 1 if optimise_poses else len(fixed)
+        final, loss = self._joint(fixed, n_fixed, len(fixed) - n_fixed, iterations,
+                                  lambda poses: self._ba_loss(poses, keyframes), on_step)
+        return MapResult(loss=loss, iterations=iterations, keyframe_poses=final,
+                         current_pose=final[-1])
+
+    def _joint(self, fixed: Tensor, n_fixed: int, n_free: int, iterations: int,
+               loss_of: Callable[[Tensor], Tensor],
+               on_step: Callable[[int, float], None] | None = None) -> tuple[Tensor, float]:
+        """Optimise the field and poses fixed[n_fixed:n_fixed + n_free] (left updates) for
+        `iterations`; the others stay fixed. Shape: fixed (P, 4, 4) -> final poses (P, 4, 4)."""
         free = PoseUpdates(fixed[n_fixed:n_fixed + n_free])
         pose_opt = free.optimizer(self.cfg.pose_lr_rot, self.cfg.pose_lr_trans)
-        n_cur = max(self.cfg.min_current_rays, self.cfg.n_rays // (len(keyframes) + 1))
         loss = float("nan")
 
         def current_poses() -> Tensor:
             return torch.cat([fixed[:n_fixed], free(), fixed[n_fixed + n_free:]])
 
-        for it in range(1, self.cfg.iterations + 1):
-            total = self._ba_loss(frame, current_poses(), keyframes, n_cur)
+        for it in range(1, iterations + 1):
+            total = loss_of(current_poses())
             self._step_field(total)
             loss = float(total.detach())
             if n_free > 0 and it % self.cfg.pose_update_every == 0:
                 pose_opt.step()
                 pose_opt.zero_grad(set_to_none=True)
-        final = current_poses().detach()
-        return MapResult(loss=loss, iterations=self.cfg.iterations,
-                         keyframe_poses=final[:-1], current_pose=final[-1])
+            if on_step is not None:
+                on_step(it, loss)
+        return current_poses().detach(), loss
 
-    def _ba_loss(self, frame: FrameTensors, poses: Tensor, keyframes: KeyframeStore,
-                 n_cur: int) -> Tensor:
+    def _ba_loss(self, poses: Tensor, keyframes: KeyframeStore,
+                 frame: FrameTensors | None = None, n_cur: int = 0) -> Tensor:
+        """Loss on rays from the keyframes (pose k for keyframe k) and, with `frame`, `n_cur`
+        of the current frame's (the last pose). Shape: poses (K [+ 1], 4, 4)."""
+        if frame is None:
+            kf = keyframes.sample(self.cfg.n_rays, self.generator)
+            terms = self.objective(self.field, poses[kf.keyframe], kf.dirs, kf.rgb, kf.depth,
+                                   self.generator)
+            return terms.total
         kf = keyframes.sample(self.cfg.n_rays - n_cur, self.generator)
         cur: PixelSample = sample_pixels(frame, self.intrinsics, n_cur, 0, self.generator)
         cur_id = torch.full((n_cur,), len(poses) - 1, dtype=torch.long, device=kf.depth.device)

@@ -120,3 +120,17 @@ def test_render_image_matches_render_rays_and_chunking() -> None:
     guide = t_hit
     with pytest.raises(ValueError, match="guide depth"):
         render_image(field, INTR, c2w, CFG, TR, guide_depth=guide[:5])
+
+
+def test_render_image_with_a_stride_is_the_full_image_subsampled() -> None:
+    field = SphereField((0.0, 0.0, 2.0), 0.8)
+    c2w = torch.eye(4, dtype=torch.float64)
+    full = render_image(field, INTR, c2w, CFG, TR)
+    rays = _rays(None, c2w)
+    guide = sphere_depth(field, rays.origins, rays.dirs).reshape(10, 12)
+    every3 = render_image(field, INTR, c2w, CFG, TR, stride=3)
+    assert every3.depth.shape == (4, 4)  # rows 0, 3, 6, 9; columns 0, 3, 6, 9
+    torch.testing.assert_close(every3.depth, full.depth[::3, ::3])
+    guided = render_image(field, INTR, c2w, CFG, TR, guide_depth=guide, stride=3)
+    whole = render_image(field, INTR, c2w, CFG, TR, guide_depth=guide)
+    torch.testing.assert_close(guided.depth, whole.depth[::3, ::3])
