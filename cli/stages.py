@@ -6,7 +6,8 @@ import math
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn,
+                           TimeElapsedColumn)
 
 from cli.common import console, out, print_written, user_errors
 from slamcore.config import SlamConfig, build_config
@@ -50,18 +51,24 @@ def _config(sequence: Path, preset: str | None, decoder: str | None, hidden: int
                         color_layers)
 
 
-def _progress_bar(label: str) -> Progress:
-    return Progress(TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(),
+def _progress_bar() -> Progress:
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console,
                     transient=False)
 
 
 def _drive(job: SlamJob, label: str) -> SlamSummary:
-    with _progress_bar(label) as bar:
+    with _progress_bar() as bar:
         task = bar.add_task(label, total=None, info="")
         last_ate = [math.nan]
+        refine: list[TaskID] = []
 
         def update(ev: ProgressEvent) -> None:
+            if ev.stage == "refine":  # the final refinement after the last frame
+                if not refine:
+                    refine.append(bar.add_task("refine", total=ev.total, info=""))
+                bar.update(refine[0], completed=ev.done, info=f"loss {ev.loss:.4g}")
+                return
             if not math.isnan(ev.ate_m):
                 last_ate[0] = ev.ate_m
             info = f"loss {ev.loss:.4g}  {ev.fps:.2f} fps  lost {ev.lost}"
@@ -159,7 +166,7 @@ def register(app: typer.Typer) -> None:
         offline = ["realtime.offline=true"] if preset == "realtime" else []
         cfg = _config(seq, preset, None, None, None, None, None, device, None,
                       offline + list(sets or []), None)
-        with _progress_bar("demo") as bar:
+        with _progress_bar() as bar:
             task = bar.add_task("demo", total=None, info="")
             result = demo(seq, out_dir, cfg, views, lambda ev: bar.update(
                 task, completed=ev.done, total=ev.total, info=f"{ev.fps:.2f} fps"))

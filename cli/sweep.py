@@ -38,7 +38,7 @@ def _spec(sequence: Path, out_dir: Optional[Path], decoders: str, hidden: Option
 
 
 def _drive(spec: SweepSpec) -> SweepResult:
-    with _progress_bar("sweep") as bar:
+    with _progress_bar() as bar:
         task = bar.add_task("sweep", total=None, info="")
 
         def update(ev: ProgressEvent) -> None:

@@ -221,6 +221,9 @@ def validate(cfg: SlamConfig) -> SlamConfig:
     for key, value in positive.items():
         if value <= 0:
             raise ConfigError(f"config key '{key}' must be positive, got {value}")
+    if cfg.mapping.final_iterations < 0:
+        raise ConfigError("config key 'mapping.final_iterations' must be 0 or more, got "
+                          f"{cfg.mapping.final_iterations}")
     if cfg.system.device not in ("auto", "cpu", "cuda"):
         raise ConfigError(
             f"config key 'system.device' must be auto, cpu or cuda, got '{cfg.system.device}'"

@@ -138,6 +138,9 @@ class MappingConfig:
     pose_update_every: int = 5
     bundle_adjust: bool = True
     optimise_current: bool = False  # Co-SLAM's optim_cur: also refine the current frame's pose
+    #: After the last frame: this many more iterations on the keyframes' rays alone (their
+    #: poses refined too in `slam run`); 0 = Co-SLAM, which stops with the last mapping step.
+    final_iterations: int = 0
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ Convention: poses are c2w 4x4 tensors on the compute device.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field as dc_field
 from enum import Enum
 
@@ -120,6 +121,19 @@ class SlamSystem:
         if ba:
             self.keyframes.set_poses(result.keyframe_poses)
         return result.current_pose, result.loss
+
+    def refine(self, on_step: Callable[[int, float], None] | None = None) -> float:
+        """The final refinement after the last frame (`mapping.final_iterations` on the
+        keyframes' rays; their poses too in SLAM mode). Returns the last loss (NaN when there
+        is nothing to do: no iterations configured, tracking only, or no keyframes)."""
+        n = self.cfg.mapping.final_iterations
+        if n <= 0 or self.mode == Mode.TRACK or len(self.keyframes) == 0:
+            return float("nan")
+        ba = self.mode == Mode.SLAM and self.cfg.mapping.bundle_adjust
+        result = self.mapper.refine(self.keyframes, n, ba, on_step)
+        if ba:
+            self.keyframes.set_poses(result.keyframe_poses)
+        return result.loss
 
     def _add_keyframe(self, frame: FrameTensors, pose: Tensor) -> None:
         h, w = frame.depth.shape

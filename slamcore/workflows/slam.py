@@ -150,6 +150,7 @@ class _Loop:
     elapsed_s: float = 0.0
     frames_timed: int = 0
     dropped: int = 0
+    refine_s: float = 0.0
 
 
 class LiveClock:
@@ -222,6 +223,8 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
         "device": device_name(device), "frames": loop.frames_timed,
         "duration_s": loop.elapsed_s, "fps": fps, "lost_frames": system.counters.lost,
         "skipped_frames": system.counters.skipped, "dropped_frames": loop.dropped,
+        "refine_iterations": system.cfg.mapping.final_iterations if mode != Mode.TRACK else 0,
+        "refine_s": loop.refine_s,
         "realtime": system.cfg.realtime.enabled, "mode": mode.value}))
     stage = {Mode.SLAM: "run", Mode.MAP: "map", Mode.TRACK: "track"}[mode]
     if stage not in manifest.progress.stages_done:
@@ -294,6 +297,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
         _emit(progress, job, seq, system, loop, report)
     finished = loop.next_frame >= len(seq)
     if finished:
+        if not manifest.progress.finished:  # a resumed refinement starts over
+            _refine(system, loop, progress)
         written = _finish(run, manifest, system, loop, device, job.mode)
     fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
     ate = _ate(system, seq)
@@ -301,6 +306,19 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
                        system.counters.skipped, loop.dropped, loop.elapsed_s, fps,
                        device_name(device),
                        None if np.isnan(ate) else ate, finished, tuple(dict.fromkeys(written)))
+
+
+def _refine(system: SlamSystem, loop: _Loop, progress: ProgressCallback) -> None:
+    """The final refinement, timed apart from the frames (timing.json's refine_s)."""
+    total = system.cfg.mapping.final_iterations
+    start = time.perf_counter()
+
+    def on_step(done: int, loss: float) -> None:
+        if done % 10 == 0 or done == total:
+            progress(ProgressEvent(stage="refine", done=done, total=total, loss=loss))
+
+    system.refine(on_step)
+    loop.refine_s = time.perf_counter() - start
 
 
 def _step(seq: Sequence, system: SlamSystem, known: np.ndarray | None, loop: _Loop,

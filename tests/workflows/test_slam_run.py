@@ -57,6 +57,32 @@ def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path)
     assert np.array_equal(a.poses, b.poses)
 
 
+def test_final_refinement_is_timed_and_a_kill_during_it_resumes_identically(
+        tiny_sequence: Path, tmp_path: Path) -> None:
+    cfg = _cfg(overrides=["system.threads=1", "mapping.final_iterations=15"])
+    full = run_job(SlamJob(tiny_sequence, tmp_path / "full", cfg, "slam"))
+    timing = json.loads((tmp_path / "full" / "timing.json").read_text())
+    assert timing["refine_iterations"] == 15 and timing["refine_s"] > 0
+    plain = run_job(SlamJob(tiny_sequence, tmp_path / "plain", _cfg(
+        overrides=["system.threads=1"]), "slam"))
+    refined, unrefined = (read_tum(p / "poses.tum").poses for p in (full.run, plain.run))
+    assert not np.array_equal(refined, unrefined)  # bundle adjustment moved keyframe poses
+    np.testing.assert_array_equal(refined[0], unrefined[0])  # the gauge keyframe stays
+    # a kill during the refinement: every frame checkpointed, the manifest not finished
+    part = tmp_path / "part"
+    run_job(SlamJob(tiny_sequence, part, cfg, "slam"))
+    manifest = json.loads((part / "manifest.json").read_text())
+    manifest["progress"]["finished"] = False
+    (part / "manifest.json").write_text(json.dumps(manifest))
+    shutil.copy(tmp_path / "plain" / "state.pt", part / "state.pt")  # pre-refinement state
+    again = run_job(SlamJob(tiny_sequence, part, cfg, "slam"))
+    assert again.finished
+    np.testing.assert_array_equal(read_tum(part / "poses.tum").poses, refined)
+    # a finished run is not refined a second time
+    run_job(SlamJob(tiny_sequence, part, cfg, "slam"))
+    np.testing.assert_array_equal(read_tum(part / "poses.tum").poses, refined)
+
+
 def test_resume_refuses_another_decoder_or_sequence(tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     run_job(SlamJob(tiny_sequence, run, _cfg(), "slam", stop_after=2))

@@ -1,0 +1,46 @@
+"""The final refinement (mapping.final_iterations): more fitting on the keyframes' rays."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import torch
+
+from slamcore.config import preset
+from slamcore.data.sequence import Sequence
+from slamcore.field.field import SceneField
+from slamcore.slam.frames import FrameTensors
+from slamcore.slam.system import Mode, SlamSystem
+from slamcore.utils.runtime import make_generator
+
+
+def _keyframe_depth_loss(system: SlamSystem) -> float:
+    """Unweighted depth loss on every stored keyframe ray, without jitter (deterministic)."""
+    rays = system.keyframes.all_rays()
+    poses = system.keyframes.poses[rays.keyframe]
+    with torch.no_grad():
+        terms = system.mapper.objective(system.field, poses, rays.dirs, rays.rgb, rays.depth,
+                                        None)
+    return float(terms.depth)
+
+
+def test_refinement_lowers_the_keyframe_loss_and_keeps_known_poses(tiny_sequence: Path) -> None:
+    torch.manual_seed(0)
+    cfg = preset("tiny")
+    cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(cfg.mapping, final_iterations=60))
+    seq = Sequence(tiny_sequence)
+    bounds = torch.as_tensor(seq.bounds, dtype=torch.float32)
+    system = SlamSystem(cfg, SceneField(cfg.field, bounds, make_generator(0)), seq.intrinsics,
+                        bounds, make_generator(0), Mode.MAP)
+    for i in range(len(seq)):
+        system.process(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
+                       torch.from_numpy(seq.gt_poses[i]).float())
+    poses = system.keyframes.poses.clone()
+    before = _keyframe_depth_loss(system)
+    steps: list[int] = []
+    loss = system.refine(lambda done, _: steps.append(done))
+    after = _keyframe_depth_loss(system)
+    assert steps == list(range(1, 61)) and torch.isfinite(torch.tensor(loss))
+    assert after < 0.8 * before, (before, after)
+    assert torch.equal(system.keyframes.poses, poses)  # MAP mode: known poses stay
