@@ -43,7 +43,7 @@ from slamcore.workflows.evaluate import evaluate_files, evaluate_run, read_seque
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.prepare import PrepareOptions, prepare
 from slamcore.workflows.progress import ProgressEvent
-from slamcore.workflows.slam import SlamJob, run_job, suggest_preset
+from slamcore.workflows.slam import SlamJob, run_job, suggest_preset, suggest_realtime_preset
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 REALTIME = ["realtime.enabled=true", "realtime.offline=true"]
@@ -232,7 +232,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--no-noise", action="store_true", help="synthetic without sensor noise")
     ap.add_argument("--out", type=Path, default=None, help="folder for sequences and runs")
     ap.add_argument("--coslam-preset", default=None, help="(a)'s preset (default: from data)")
-    ap.add_argument("--realtime-preset", default="realtime")
+    ap.add_argument("--realtime-preset", default=None,
+                    help="(b)'s preset (default: realtime-<dataset> when there is one, else "
+                         "realtime, as `slam run --realtime` picks)")
     ap.add_argument("--set", dest="sets", action="append", default=[],
                     help="override for (b), e.g. --set tracking.frontend=open3d")
     ap.add_argument("--coslam-set", action="append", default=[], help="override for (a)")
@@ -253,11 +255,12 @@ def main(argv: list[str] | None = None) -> int:
     seq_dir = prepare_sequence(args.sequence, out / "sequences" / tag, args.frames, args.size,
                                noise=not args.no_noise, scene=args.scene)
     seq = Sequence(seq_dir)
+    rt_preset = args.realtime_preset or suggest_realtime_preset(seq_dir)
     coslam_cfg = build_config(args.coslam_preset or suggest_preset(seq_dir),
                               overrides=args.coslam_set)
     print(f"sequence {seq_dir} ({seq.name}): {len(seq)} frames at "
           f"{seq.intrinsics.width}x{seq.intrinsics.height}; (a) preset {coslam_cfg.preset}, "
-          f"(b) preset {args.realtime_preset} --realtime --offline {' '.join(args.sets)}; "
+          f"(b) preset {rt_preset} --realtime --offline {' '.join(args.sets)}; "
           f"torch threads {torch.get_num_threads()}; neural meshes at {args.mesh_voxel} m, "
           f"Open3D TSDF at 0.02 m; depth L1 over {args.views} views, {args.cull} culling",
           flush=True)
@@ -269,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
                                   not args.no_mesh)
         print(table([rows["open3d"]]), flush=True)
     if "realtime" not in args.skip:
-        cfg = build_config(args.realtime_preset, overrides=REALTIME + args.sets)
+        cfg = build_config(rt_preset, overrides=REALTIME + args.sets)
         rows["realtime"] = run_neural("realtime", seq_dir, cfg, runs, cfg_eval, not args.no_mesh,
                                       args.mesh_voxel)
         print(table([rows["realtime"]]), flush=True)

@@ -29,6 +29,7 @@ from pathlib import Path
 from types import ModuleType
 
 from slamcore.config import build_config
+from slamcore.workflows.slam import suggest_realtime_preset
 
 CASES = {  # name: (source, preset, target ATE m, default frames)
     "synthetic": ("synthetic", "synthetic", 0.010, 100),
@@ -101,7 +102,8 @@ def run_case(name: str, args: argparse.Namespace, out: Path) -> CaseResult:
                         neural.fps, neural.lost, peer.metrics.ate_rmse_m, peer.fps,
                         device=neural.device)
     if args.realtime:
-        rt_cfg = build_config("realtime", overrides=speed.REALTIME + args.realtime_sets)
+        rt_cfg = build_config(suggest_realtime_preset(seq_dir),
+                              overrides=speed.REALTIME + args.realtime_sets)
         rt = speed.run_neural("realtime", seq_dir, rt_cfg, runs, cfg_eval, mesh=False)
         result = dataclasses.replace(result, realtime_ate_m=rt.metrics.ate_rmse_m,
                                      realtime_fps=rt.fps)

@@ -22,6 +22,7 @@ from slamcore.workflows.slam import (
     run_config,
     run_job,
     suggest_preset,
+    suggest_realtime_preset,
 )
 
 SEQUENCE = typer.Argument(None, help="Prepared sequence folder (default: bundled sample_data/).")
@@ -99,7 +100,8 @@ def register(app: typer.Typer) -> None:
                 config: Path = CONFIG,
                 realtime: bool = typer.Option(False, "--realtime", help="Live-rate mode: "
                                               "frames at their timestamps, late ones dropped "
-                                              "(preset `realtime` unless --preset is given)."),
+                                              "(preset `realtime`, or `realtime-tum` for "
+                                              "TUM frames, unless --preset is given)."),
                 offline: bool = typer.Option(False, "--offline", help="With --realtime: "
                                              "every frame, as fast as possible (throughput).")
                 ) -> None:
@@ -108,8 +110,8 @@ def register(app: typer.Typer) -> None:
         if offline and not realtime:
             raise typer.BadParameter("--offline needs --realtime")
         live = [f"realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
-        cfg = _config(seq, preset or ("realtime" if realtime else None), decoder, hidden,
-                      layers, color_hidden, color_layers, device, seed,
+        cfg = _config(seq, preset or (suggest_realtime_preset(seq) if realtime else None),
+                      decoder, hidden, layers, color_hidden, color_layers, device, seed,
                       (live if realtime else []) + list(sets or []), config)
         _report(_drive(SlamJob(seq, out_dir or default_run_dir(seq), cfg, "slam"), "run"))
 

@@ -128,6 +128,20 @@ def realtime() -> SlamConfig:
     )
 
 
+def realtime_tum() -> SlamConfig:
+    """`realtime` for TUM RGB-D's Kinect frames: the front end is Open3D's hybrid (depth +
+    intensity) odometry with 20 iterations at the finest level. Measured (320x240, full
+    pipeline, `slam run --realtime --offline`): fr1/rpy first 40 frames 4.17 -> 1.73 cm, all
+    150 frames 7.39 -> 5.49 cm, fr1/xyz 0.56 -> 0.53 cm, at ~20 ms more a frame. Not the
+    default elsewhere: on the generator's frames (one ray per pixel, aliased procedural
+    texture) the intensity term misleads it (sample_data 0.19 -> 5.7 cm)."""
+    base = realtime()
+    return dataclasses.replace(
+        base, preset="realtime-tum",
+        tracking=dataclasses.replace(base.tracking, frontend_method="hybrid",
+                                     frontend_iterations=20))
+
+
 PRESETS: dict[str, Callable[[], SlamConfig]] = {
     "replica": replica,
     "tum": tum,
@@ -135,6 +149,7 @@ PRESETS: dict[str, Callable[[], SlamConfig]] = {
     "synthetic": synthetic,
     "tiny": tiny,
     "realtime": realtime,
+    "realtime-tum": realtime_tum,
 }
 
 

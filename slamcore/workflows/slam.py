@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from slamcore.checkpoint import Manifest, RunFolder, check_compatible
-from slamcore.config import SlamConfig, to_dict
+from slamcore.config import PRESETS, SlamConfig, to_dict
 from slamcore.data.sequence import Sequence, match_timestamps
 from slamcore.eval.trajectory import ate
 from slamcore.errors import DataError, EvaluationError, RunFolderError
@@ -74,6 +74,12 @@ def default_sequence() -> Path:
 def suggest_preset(sequence: Path) -> str:
     """The dataset preset matching a prepared sequence's source format."""
     return PRESET_FOR_SOURCE.get(Sequence(sequence).meta.source_format, "replica")
+
+
+def suggest_realtime_preset(sequence: Path) -> str:
+    """`realtime-<dataset>` when the sequence's dataset has one, `realtime` otherwise."""
+    name = f"realtime-{suggest_preset(sequence)}"
+    return name if name in PRESETS else "realtime"
 
 
 def default_run_dir(sequence: Path) -> Path:

@@ -16,7 +16,7 @@ from slamcore.config import build_config
 from slamcore.errors import ConfigError, DataError, RunFolderError
 from slamcore.formats.trajectory import read_tum
 from slamcore.workflows.mesh import mesh_run
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.slam import SlamJob, run_job, suggest_realtime_preset
 
 
 def _cfg(**kw):  # type: ignore[no-untyped-def]
@@ -134,3 +134,15 @@ def test_a_frame_without_depth_is_skipped_not_fatal(tiny_sequence: Path, tmp_pat
     summary = run_job(SlamJob(seq, tmp_path / "run", _cfg(), "slam"))
     assert summary.finished and summary.skipped == 1 and summary.frames == 11
     assert len(read_tum(tmp_path / "run" / "poses.tum")) == 11
+
+
+def test_realtime_preset_follows_the_sequence_dataset(tiny_sequence: Path, tmp_path: Path) -> None:
+    assert suggest_realtime_preset(tiny_sequence) == "realtime"  # the generator's frames
+    tum = tmp_path / "tum"
+    shutil.copytree(tiny_sequence, tum)
+    meta = json.loads((tum / "sequence.json").read_text())
+    meta["source_format"] = "tum"
+    (tum / "sequence.json").write_text(json.dumps(meta))
+    assert suggest_realtime_preset(tum) == "realtime-tum"
+    cfg = build_config(suggest_realtime_preset(tum))
+    assert cfg.tracking.frontend == "open3d" and cfg.tracking.frontend_method == "hybrid"
