@@ -47,6 +47,8 @@ from slamcore.workflows.slam import SlamJob, run_job, suggest_preset, suggest_re
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 REALTIME = ["realtime.enabled=true", "realtime.offline=true"]
+#: (a) is Co-SLAM's budget, which stops with the last mapping step (no final refinement).
+COSLAM = ["mapping.final_iterations=0"]
 
 
 def load_benchmark(name: str) -> ModuleType:
@@ -257,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     seq = Sequence(seq_dir)
     rt_preset = args.realtime_preset or suggest_realtime_preset(seq_dir)
     coslam_cfg = build_config(args.coslam_preset or suggest_preset(seq_dir),
-                              overrides=args.coslam_set)
+                              overrides=COSLAM + args.coslam_set)
     print(f"sequence {seq_dir} ({seq.name}): {len(seq)} frames at "
           f"{seq.intrinsics.width}x{seq.intrinsics.height}; (a) preset {coslam_cfg.preset}, "
           f"(b) preset {rt_preset} --realtime --offline {' '.join(args.sets)}; "

@@ -70,10 +70,16 @@ def scannet() -> SlamConfig:
 
 
 def synthetic() -> SlamConfig:
-    """The generator's ground-vehicle worlds: Replica settings, longer far plane."""
+    """The generator's ground-vehicle worlds: Replica settings, longer far plane, and a final
+    refinement of 3000 iterations on the keyframes after the last frame (issue 3's mapping
+    target; measured on the 200-frame warehouse with GT poses, continuing the finished map:
+    0 -> 1000 -> 2000 iterations gave accuracy 1.60 -> 1.43 -> 1.41 cm, completion
+    1.75 -> 1.61 -> 1.52 cm, ratio 96.4 -> 97.5 -> 97.9 %, at ~0.13 s an iteration on 2
+    cores; the first figure with mesh.observed_radius 0.1, the others 0.05)."""
     base = SlamConfig()
     return dataclasses.replace(
-        base, preset="synthetic", render=dataclasses.replace(base.render, far=12.0)
+        base, preset="synthetic", render=dataclasses.replace(base.render, far=12.0),
+        mapping=dataclasses.replace(base.mapping, final_iterations=3000),
     )
 
 
@@ -123,7 +129,7 @@ def realtime() -> SlamConfig:
         tracking=dataclasses.replace(base.tracking, iterations=1, n_rays=256, border=10,
                                      lr_rot=2e-3, lr_trans=2e-3, frontend="open3d"),
         mapping=dataclasses.replace(base.mapping, first_iterations=60, iterations=3,
-                                    n_rays=512, min_current_rays=64),
+                                    n_rays=512, min_current_rays=64, final_iterations=0),
         realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
     )
 

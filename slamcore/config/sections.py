@@ -153,7 +153,9 @@ class MeshConfig:
     level: float = 0.0  # iso-level of the SDF in metres
     #: Mesh only within about this distance (m) of the keyframes' observed depth points; 0 =
     #: the whole scene bound (then unobserved space yields spurious surfaces).
-    observed_radius: float = 0.1
+    #: 0.1 -> 0.05 m cut accuracy 1.58 -> 1.43 cm at equal completion (synthetic warehouse):
+    #: the wider band grew skirts of extrapolated surface past the observed edges.
+    observed_radius: float = 0.05
 
 
 @dataclass(frozen=True)
