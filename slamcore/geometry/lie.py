@@ -57,3 +57,17 @@ def apply_update(pose: Tensor, omega: Tensor, tau: Tensor) -> Tensor:
     out[..., :3, 3] = (rot @ pose[..., :3, 3, None])[..., 0] + tau
     out[..., 3, 3] = 1.0
     return out
+
+
+def nearest_rigid(pose: Tensor) -> Tensor:
+    """The rigid transform nearest to `pose` (rotation projected onto SO(3) by SVD, in
+    float64): chained float32 products (constant velocity, odometry composition) otherwise
+    drift away from orthonormality frame after frame. Shape: (4, 4) -> (4, 4), same dtype."""
+    r = pose[:3, :3].double()
+    u, _, vh = torch.linalg.svd(r)
+    fix = torch.ones(3, dtype=r.dtype, device=r.device)
+    fix[2] = torch.sign(torch.linalg.det(u @ vh))
+    out = pose.detach().clone()
+    out[:3, :3] = ((u * fix) @ vh).to(pose.dtype)
+    out[3] = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=pose.dtype, device=pose.device)
+    return out

@@ -63,20 +63,6 @@ class OdometryEstimate:
     reason: str = ""
 
 
-def nearest_rigid(pose: Tensor) -> Tensor:
-    """The rigid transform nearest to `pose` (rotation projected onto SO(3) by SVD, in
-    float64): chained float32 products (constant velocity, odometry composition) otherwise
-    drift away from orthonormality frame after frame. Shape: (4, 4) -> (4, 4), same dtype."""
-    r = pose[:3, :3].double()
-    u, _, vh = torch.linalg.svd(r)
-    fix = torch.ones(3, dtype=r.dtype, device=r.device)
-    fix[2] = torch.sign(torch.linalg.det(u @ vh))
-    out = pose.detach().clone()
-    out[:3, :3] = ((u * fix) @ vh).to(pose.dtype)
-    out[3] = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=pose.dtype, device=pose.device)
-    return out
-
-
 def to_rgbd(rgb: NDArray[np.float32], depth: NDArray[np.float32]) -> o3d.t.geometry.RGBDImage:
     """An Open3D tensor RGB-D image on the CPU.
 

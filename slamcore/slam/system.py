@@ -16,7 +16,8 @@ from torch import Tensor, nn
 from slamcore.config import SlamConfig
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.slam.frames import FrameTensors, sample_pixels
-from slamcore.slam.frontend import build_frontend, nearest_rigid
+from slamcore.geometry.lie import nearest_rigid
+from slamcore.slam.frontend import build_frontend
 from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.mapper import Mapper
 from slamcore.slam.objective import Objective

@@ -9,7 +9,7 @@ import torch
 from slamcore.errors import DataError
 from slamcore.geometry.align import umeyama
 from slamcore.geometry.intrinsics import Intrinsics
-from slamcore.geometry.lie import apply_update, so3_exp, so3_log
+from slamcore.geometry.lie import apply_update, nearest_rigid, so3_exp, so3_log
 from slamcore.geometry.quaternion import (
     invert_pose,
     is_rigid,
@@ -121,3 +121,18 @@ def test_umeyama_recovers_a_random_transform(with_scale: bool) -> None:
     assert np.allclose(sim.rotation, rot, atol=1e-10)
     assert sim.scale == pytest.approx(scale)
     assert np.allclose(sim.apply(src), dst, atol=1e-10)
+
+
+def test_nearest_rigid_projects_a_drifted_pose() -> None:
+    c, s = np.cos(0.3), np.sin(0.3)
+    pose = torch.tensor([[c, -s, 0.0, 1.0], [s, c, 0.0, 2.0], [0.0, 0.0, 1.0, 3.0],
+                         [0.0, 0.0, 0.0, 1.0]])
+    drifted = pose.clone()
+    drifted[:3, :3] *= 1.001  # what chained float32 products do, much exaggerated
+    drifted[0, 1] += 1e-3
+    fixed = nearest_rigid(drifted)
+    r = fixed[:3, :3].double()
+    assert float((r.T @ r - torch.eye(3, dtype=torch.float64)).abs().max()) < 1e-6
+    assert float(torch.linalg.det(r)) == pytest.approx(1.0, abs=1e-6)
+    assert torch.allclose(fixed, pose, atol=1e-3)
+    assert torch.equal(fixed[:3, 3], pose[:3, 3])

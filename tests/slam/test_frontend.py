@@ -86,20 +86,3 @@ def test_build_frontend_by_name(pair: Sequence) -> None:
         build_frontend(TrackingConfig(frontend="orb"), pair.intrinsics)
     with pytest.raises(ConfigError, match="tracking.frontend_method"):
         build_frontend(TrackingConfig(frontend="open3d", frontend_method="icp"), pair.intrinsics)
-
-
-def test_nearest_rigid_projects_a_drifted_pose() -> None:
-    from slamcore.slam.frontend import nearest_rigid
-
-    c, s = np.cos(0.3), np.sin(0.3)
-    pose = torch.tensor([[c, -s, 0.0, 1.0], [s, c, 0.0, 2.0], [0.0, 0.0, 1.0, 3.0],
-                         [0.0, 0.0, 0.0, 1.0]])
-    drifted = pose.clone()
-    drifted[:3, :3] *= 1.001  # what chained float32 products do, much exaggerated
-    drifted[0, 1] += 1e-3
-    fixed = nearest_rigid(drifted)
-    r = fixed[:3, :3].double()
-    assert float((r.T @ r - torch.eye(3, dtype=torch.float64)).abs().max()) < 1e-6
-    assert float(torch.linalg.det(r)) == pytest.approx(1.0, abs=1e-6)
-    assert torch.allclose(fixed, pose, atol=1e-3)
-    assert torch.equal(fixed[:3, 3], pose[:3, 3])
