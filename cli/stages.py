@@ -58,26 +58,33 @@ def _progress_bar() -> Progress:
                     transient=False)
 
 
+class _Display:
+    """Renders a job's progress events: one bar for the frames (loss, fps, lost frames and
+    the latest ATE), and one for the final refinement once it starts."""
+
+    def __init__(self, bar: Progress, label: str) -> None:
+        self.bar = bar
+        self.frames = bar.add_task(label, total=None, info="")
+        self.refine: TaskID | None = None
+        self.last_ate = math.nan
+
+    def __call__(self, ev: ProgressEvent) -> None:
+        if ev.stage == "refine":  # after the last frame
+            if self.refine is None:
+                self.refine = self.bar.add_task("refine", total=ev.total, info="")
+            self.bar.update(self.refine, completed=ev.done, info=f"loss {ev.loss:.4g}")
+            return
+        if not math.isnan(ev.ate_m):
+            self.last_ate = ev.ate_m
+        info = f"loss {ev.loss:.4g}  {ev.fps:.2f} fps  lost {ev.lost}"
+        if not math.isnan(self.last_ate):
+            info += f"  ATE {self.last_ate * 100:.2f} cm"
+        self.bar.update(self.frames, completed=ev.done, total=ev.total, info=info)
+
+
 def _drive(job: SlamJob, label: str) -> SlamSummary:
     with _progress_bar() as bar:
-        task = bar.add_task(label, total=None, info="")
-        last_ate = [math.nan]
-        refine: list[TaskID] = []
-
-        def update(ev: ProgressEvent) -> None:
-            if ev.stage == "refine":  # the final refinement after the last frame
-                if not refine:
-                    refine.append(bar.add_task("refine", total=ev.total, info=""))
-                bar.update(refine[0], completed=ev.done, info=f"loss {ev.loss:.4g}")
-                return
-            if not math.isnan(ev.ate_m):
-                last_ate[0] = ev.ate_m
-            info = f"loss {ev.loss:.4g}  {ev.fps:.2f} fps  lost {ev.lost}"
-            if not math.isnan(last_ate[0]):
-                info += f"  ATE {last_ate[0] * 100:.2f} cm"
-            bar.update(task, completed=ev.done, total=ev.total, info=info)
-
-        return run_job(job, update)
+        return run_job(job, _Display(bar, label))
 
 
 def _report(summary: SlamSummary) -> None:
@@ -88,6 +95,9 @@ def _report(summary: SlamSummary) -> None:
     out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
               f"({summary.fps:.2f} fps on {summary.device}), lost {summary.lost}, "
               f"skipped {summary.skipped}{dropped}{ate}", highlight=False)
+    if summary.refine_s > 0:
+        out.print(f"final refinement: {summary.refine_s:.1f} s after the last frame",
+                  highlight=False)
 
 
 def register(app: typer.Typer) -> None:
@@ -169,8 +179,6 @@ def register(app: typer.Typer) -> None:
         cfg = _config(seq, preset, None, None, None, None, None, device, None,
                       offline + list(sets or []), None)
         with _progress_bar() as bar:
-            task = bar.add_task("demo", total=None, info="")
-            result = demo(seq, out_dir, cfg, views, lambda ev: bar.update(
-                task, completed=ev.done, total=ev.total, info=f"{ev.fps:.2f} fps"))
+            result = demo(seq, out_dir, cfg, views, _Display(bar, "demo"))
         print_written([*result.summary.written, result.mesh.path, *result.report.written])
         out.print(result.report.table)

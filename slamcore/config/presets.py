@@ -117,7 +117,11 @@ def realtime() -> SlamConfig:
     frame for no ATE gain; 8 levels x 2^14 instead of 16 x 2^16 saves ~35 ms a frame at equal
     ATE; 3 mapping iterations of 512 rays instead of 5 of 1024 save ~40 ms (with 3 < the pose
     update interval the keyframe poses are not refined: odometry-grade poses came out better
-    than this short bundle adjustment's); early stopping and bf16 MLPs did not pay."""
+    than this short bundle adjustment's); early stopping and bf16 MLPs did not pay.
+
+    After the last frame, 300 refinement iterations on the keyframes (outside the live loop;
+    timed apart): on the noisy 40-frame synthetic drive, mesh completion 21.4 -> 5.6 cm and
+    ratio 52 -> 67 % at equal ATE, for ~10-18 s."""
     base = synthetic()
     enc = dataclasses.replace(base.field.encoding, n_levels=8, log2_table_size=14)
     return dataclasses.replace(
@@ -129,7 +133,7 @@ def realtime() -> SlamConfig:
         tracking=dataclasses.replace(base.tracking, iterations=1, n_rays=256, border=10,
                                      lr_rot=2e-3, lr_trans=2e-3, frontend="open3d"),
         mapping=dataclasses.replace(base.mapping, first_iterations=60, iterations=3,
-                                    n_rays=512, min_current_rays=64, final_iterations=0),
+                                    n_rays=512, min_current_rays=64, final_iterations=300),
         realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
     )
 

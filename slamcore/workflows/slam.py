@@ -56,6 +56,7 @@ class SlamSummary:
     ate_rmse_m: float | None
     finished: bool
     written: tuple[Path, ...]
+    refine_s: float = 0.0  # the final refinement's wall time (not in duration_s or fps)
 
 
 PRESET_FOR_SOURCE = {"tum": "tum", "replica": "replica", "scannet": "scannet",
@@ -311,7 +312,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
                        system.counters.skipped, loop.dropped, loop.elapsed_s, fps,
                        device_name(device),
-                       None if np.isnan(ate) else ate, finished, tuple(dict.fromkeys(written)))
+                       None if np.isnan(ate) else ate, finished, tuple(dict.fromkeys(written)),
+                       loop.refine_s)
 
 
 def _refine(system: SlamSystem, loop: _Loop, progress: ProgressCallback) -> None:
