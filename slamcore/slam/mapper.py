@@ -62,13 +62,13 @@ class Mapper:
 
     def initialise(self, frame: FrameTensors, pose: Tensor) -> float:
         """Fit the field to the first frame at its given pose."""
-        loss = float("nan")
+        loss = torch.full((), float("nan"))
         for _ in range(self.cfg.first_iterations):
             s = sample_pixels(frame, self.intrinsics, self.cfg.n_rays, 0, self.generator)
             terms = self.objective(self.field, pose, s.dirs, s.rgb, s.depth, self.generator)
             self._step_field(terms.total)
-            loss = float(terms.total.detach())
-        return loss
+            loss = terms.total.detach()
+        return float(loss)  # one host synchronisation, after the loop
 
     def optimise(self, frame: FrameTensors, pose: Tensor, keyframes: KeyframeStore,
                  optimise_poses: bool) -> MapResult:
@@ -90,10 +90,11 @@ class Mapper:
                          keyframe_poses=final[:-1], current_pose=final[-1])
 
     def refine(self, keyframes: KeyframeStore, iterations: int, optimise_poses: bool,
-               on_step: Callable[[int, float], None] | None = None) -> MapResult:
+               on_step: Callable[[int, Tensor], None] | None = None) -> MapResult:
         """Final refinement after the last frame: `iterations` of rays from the keyframes
         only, with their poses but the first refined when `optimise_poses` (on the same
-        schedule as `optimise`). `on_step(done, loss)` is called after each iteration.
+        schedule as `optimise`). `on_step(done, loss)` is called after each iteration with
+        the loss still on the device (reading it synchronises: do so sparingly).
         Shape: MapResult.current_pose is the last keyframe's pose."""
         fixed = keyframes.poses
         n_fixed = 1 if optimise_poses else len(fixed)
@@ -104,12 +105,12 @@ class Mapper:
 
     def _joint(self, fixed: Tensor, n_fixed: int, n_free: int, iterations: int,
                loss_of: Callable[[Tensor], Tensor],
-               on_step: Callable[[int, float], None] | None = None) -> tuple[Tensor, float]:
+               on_step: Callable[[int, Tensor], None] | None = None) -> tuple[Tensor, float]:
         """Optimise the field and poses fixed[n_fixed:n_fixed + n_free] (left updates) for
         `iterations`; the others stay fixed. Shape: fixed (P, 4, 4) -> final poses (P, 4, 4)."""
         free = PoseUpdates(fixed[n_fixed:n_fixed + n_free])
         pose_opt = free.optimizer(self.cfg.pose_lr_rot, self.cfg.pose_lr_trans)
-        loss = float("nan")
+        loss = torch.full((), float("nan"))
 
         def current_poses() -> Tensor:
             return torch.cat([fixed[:n_fixed], free(), fixed[n_fixed + n_free:]])
@@ -117,13 +118,13 @@ class Mapper:
         for it in range(1, iterations + 1):
             total = loss_of(current_poses())
             self._step_field(total)
-            loss = float(total.detach())
+            loss = total.detach()
             if n_free > 0 and it % self.cfg.pose_update_every == 0:
                 pose_opt.step()
                 pose_opt.zero_grad(set_to_none=True)
             if on_step is not None:
                 on_step(it, loss)
-        return current_poses().detach(), loss
+        return current_poses().detach(), float(loss)  # one host synchronisation
 
     def _ba_loss(self, poses: Tensor, keyframes: KeyframeStore,
                  frame: FrameTensors | None = None, n_cur: int = 0) -> Tensor:

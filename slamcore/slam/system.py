@@ -123,7 +123,7 @@ class SlamSystem:
             self.keyframes.set_poses(result.keyframe_poses)
         return result.current_pose, result.loss
 
-    def refine(self, on_step: Callable[[int, float], None] | None = None) -> float:
+    def refine(self, on_step: Callable[[int, Tensor], None] | None = None) -> float:
         """The final refinement after the last frame (`mapping.final_iterations` on the
         keyframes' rays; their poses too in SLAM mode). Returns the last loss (NaN when there
         is nothing to do: no iterations configured, tracking only, or no keyframes)."""

@@ -72,14 +72,17 @@ class Tracker:
     def _optimise(self, guess: Tensor, sample) -> tuple[Tensor, float, int]:  # type: ignore[no-untyped-def]
         params = PoseUpdates(guess[None])
         opt = params.optimizer(self.cfg.lr_rot, self.cfg.lr_trans)
-        best_pose, best_loss, it = guess.detach().clone(), float("inf"), 0
+        # best pose and loss stay on the device: no host synchronisation per iteration
+        best_pose, it = guess.detach().clone(), 0
+        best_loss = torch.full((), float("inf"), dtype=guess.dtype, device=guess.device)
         for it in range(1, self.cfg.iterations + 1):
             pose = params()[0]
             terms = self.objective(self.field, pose, sample.dirs, sample.rgb, sample.depth,
                                    self.generator)
-            loss = float(terms.total.detach())
-            if loss < best_loss or not self.cfg.keep_best:
-                best_loss, best_pose = loss, pose.detach().clone()
+            loss = terms.total.detach()
+            better = (loss < best_loss) | (not self.cfg.keep_best)
+            best_loss = torch.where(better, loss, best_loss)
+            best_pose = torch.where(better, pose.detach(), best_pose)
             if it == self.cfg.iterations:
                 break  # a last step would never be evaluated: skip its backward
             opt.zero_grad(set_to_none=True)
@@ -88,7 +91,7 @@ class Tracker:
             opt.step()
             if self._converged(params, before, it):
                 break
-        return best_pose, best_loss, it
+        return best_pose, float(best_loss), it
 
     def _converged(self, params: PoseUpdates, before: tuple[Tensor, Tensor], it: int) -> bool:
         """Early stop: this iteration's step moved the pose by less than `early_stop_delta`

@@ -321,9 +321,9 @@ def _refine(system: SlamSystem, loop: _Loop, progress: ProgressCallback) -> None
     total = system.cfg.mapping.final_iterations
     start = time.perf_counter()
 
-    def on_step(done: int, loss: float) -> None:
-        if done % 10 == 0 or done == total:
-            progress(ProgressEvent(stage="refine", done=done, total=total, loss=loss))
+    def on_step(done: int, loss: torch.Tensor) -> None:
+        if done % 10 == 0 or done == total:  # reading the loss synchronises a GPU
+            progress(ProgressEvent(stage="refine", done=done, total=total, loss=float(loss)))
 
     system.refine(on_step)
     loop.refine_s = time.perf_counter() - start
