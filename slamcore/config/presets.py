@@ -73,9 +73,11 @@ def synthetic() -> SlamConfig:
     """The generator's ground-vehicle worlds: Replica settings, longer far plane, and a final
     refinement of 3000 iterations on the keyframes after the last frame (issue 3's mapping
     target; measured on the 200-frame warehouse with GT poses, continuing the finished map:
-    0 -> 1000 -> 2000 iterations gave accuracy 1.60 -> 1.43 -> 1.41 cm, completion
-    1.75 -> 1.61 -> 1.52 cm, ratio 96.4 -> 97.5 -> 97.9 %, at ~0.13 s an iteration on 2
-    cores; the first figure with mesh.observed_radius 0.1, the others 0.05)."""
+    0 -> 1000 -> 2000 iterations at a constant learning rate gave accuracy
+    1.60 -> 1.43 -> 1.41 cm, completion 1.75 -> 1.61 -> 1.52 cm, ratio 96.4 -> 97.5 -> 97.9 %
+    (the first figure with mesh.observed_radius 0.1, the others 0.05); 1000 with the cosine
+    decay to 5 % of the rate (mapping.final_lr_end): 1.38 cm, 1.56 cm, 97.7 %. About 0.13 s
+    an iteration on 2 cores)."""
     base = SlamConfig()
     return dataclasses.replace(
         base, preset="synthetic", render=dataclasses.replace(base.render, far=12.0),
@@ -246,6 +248,9 @@ def validate(cfg: SlamConfig) -> SlamConfig:
     for key, value in positive.items():
         if value <= 0:
             raise ConfigError(f"config key '{key}' must be positive, got {value}")
+    if not 0.0 < cfg.mapping.final_lr_end <= 1.0:
+        raise ConfigError("config key 'mapping.final_lr_end' must be in (0, 1], got "
+                          f"{cfg.mapping.final_lr_end}")
     if cfg.mapping.final_iterations < 0:
         raise ConfigError("config key 'mapping.final_iterations' must be 0 or more, got "
                           f"{cfg.mapping.final_iterations}")

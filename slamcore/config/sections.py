@@ -141,6 +141,8 @@ class MappingConfig:
     #: After the last frame: this many more iterations on the keyframes' rays alone (their
     #: poses refined too in `slam run`); 0 = Co-SLAM, which stops with the last mapping step.
     final_iterations: int = 0
+    #: The refinement's learning rate falls from `lr` to `lr * final_lr_end` on a cosine.
+    final_lr_end: float = 0.05
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ Convention: poses are c2w 4x4; the first keyframe's pose is held fixed (gauge).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -38,6 +39,11 @@ def build_map_optimizer(field: nn.Module, cfg: MappingConfig) -> torch.optim.Ada
         {"params": groups.grid, "lr": cfg.lr, "weight_decay": 0.0},
         {"params": groups.decoder, "lr": cfg.lr, "weight_decay": cfg.decoder_weight_decay},
     ], betas=(0.9, 0.99))
+
+
+def cosine_decay(done: int, total: int, end: float) -> float:
+    """Learning-rate factor after `done` of `total` steps: 1 at 0, `end` at `total`."""
+    return end + (1.0 - end) * 0.5 * (1.0 + math.cos(math.pi * min(done, total) / max(total, 1)))
 
 
 class Mapper:
@@ -98,8 +104,21 @@ class Mapper:
         Shape: MapResult.current_pose is the last keyframe's pose."""
         fixed = keyframes.poses
         n_fixed = 1 if optimise_poses else len(fixed)
-        final, loss = self._joint(fixed, n_fixed, len(fixed) - n_fixed, iterations,
-                                  lambda poses: self._ba_loss(poses, keyframes), on_step)
+        base = [group["lr"] for group in self.optimizer.param_groups]
+
+        def step(done: int, loss: Tensor) -> None:
+            scale = cosine_decay(done, iterations, self.cfg.final_lr_end)
+            for group, lr in zip(self.optimizer.param_groups, base):
+                group["lr"] = lr * scale
+            if on_step is not None:
+                on_step(done, loss)
+
+        try:
+            final, loss = self._joint(fixed, n_fixed, len(fixed) - n_fixed, iterations,
+                                      lambda poses: self._ba_loss(poses, keyframes), step)
+        finally:
+            for group, lr in zip(self.optimizer.param_groups, base):
+                group["lr"] = lr
         return MapResult(loss=loss, iterations=iterations, keyframe_poses=final,
                          current_pose=final[-1])
 

@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import pytest
 import torch
 
 from slamcore.config import preset
 from slamcore.data.sequence import Sequence
 from slamcore.field.field import SceneField
 from slamcore.slam.frames import FrameTensors
+from slamcore.slam.mapper import cosine_decay
 from slamcore.slam.system import Mode, SlamSystem
 from slamcore.utils.runtime import make_generator
 
@@ -44,3 +46,13 @@ def test_refinement_lowers_the_keyframe_loss_and_keeps_known_poses(tiny_sequence
     assert steps == list(range(1, 61)) and torch.isfinite(torch.tensor(loss))
     assert after < 0.8 * before, (before, after)
     assert torch.equal(system.keyframes.poses, poses)  # MAP mode: known poses stay
+    # the decayed learning rate is restored afterwards (the saved optimiser state is unchanged)
+    assert [g["lr"] for g in system.mapper.optimizer.param_groups] == [cfg.mapping.lr] * 2
+
+
+def test_cosine_decay_runs_from_one_to_the_end_factor() -> None:
+    assert cosine_decay(0, 100, 0.05) == 1.0
+    assert cosine_decay(100, 100, 0.05) == pytest.approx(0.05)
+    assert cosine_decay(50, 100, 0.05) == pytest.approx(0.525)
+    values = [cosine_decay(i, 100, 0.05) for i in range(101)]
+    assert all(a >= b for a, b in zip(values, values[1:]))
