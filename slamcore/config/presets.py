@@ -43,7 +43,10 @@ def replica() -> SlamConfig:
 
 
 def tum() -> SlamConfig:
-    """Co-SLAM's TUM settings (DESIGN.md section 5, bracketed values)."""
+    """Co-SLAM's TUM settings (DESIGN.md section 5, bracketed values), tracking from an Open3D
+    hybrid-odometry initial guess (the `realtime-tum` front end) instead of constant velocity
+    alone. Measured with benchmarks/tracking_quality.py at 640x480: fr1/xyz 1.72 -> 1.02 cm,
+    fr1/rpy (150 frames) 4.85 -> 4.44 cm."""
     base = SlamConfig()
     return dataclasses.replace(
         base,
@@ -53,7 +56,9 @@ def tum() -> SlamConfig:
         losses=LossConfig(rgb=1.0, depth=0.1, sdf=5000.0, free_space=10.0, smooth=1e-8,
                           smooth_patch=64, smooth_voxel=0.04, smooth_margin=0.0,
                           rgb_missing=1.0, depth_max=5.0),
-        tracking=dataclasses.replace(base.tracking, lr_rot=1e-2, lr_trans=1e-2),
+        tracking=dataclasses.replace(base.tracking, lr_rot=1e-2, lr_trans=1e-2,
+                                     frontend="open3d", frontend_method="hybrid",
+                                     frontend_iterations=20),
         mapping=dataclasses.replace(base.mapping, first_iterations=1000, iterations=20),
     )
 
