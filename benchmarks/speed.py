@@ -130,8 +130,9 @@ class _FrameClock:
         self.start = time.perf_counter()
         self.stamps: list[float] = []
 
-    def __call__(self, _: ProgressEvent) -> None:
-        self.stamps.append(time.perf_counter())
+    def __call__(self, ev: ProgressEvent) -> None:
+        if ev.stage != "refine":  # frames only: the final refinement is timed apart
+            self.stamps.append(time.perf_counter())
 
     def fps_after_first(self) -> float:
         if len(self.stamps) < 2:
@@ -147,11 +148,12 @@ def run_neural(name: str, seq_dir: Path, cfg: SlamConfig, out_dir: Path, cfg_eva
     clock = _FrameClock()
     summary = run_job(SlamJob(seq_dir, run_dir, cfg, "slam"), clock)
     mesh_path = None
-    note = ""
+    notes = [f"final refinement {summary.refine_s:.1f} s"] if summary.refine_s > 0 else []
     if mesh and read_sequence_info(seq_dir).gt_mesh is not None:
         t0 = time.perf_counter()
         mesh_path = mesh_run(run_dir, voxel=mesh_voxel).path
-        note = f"mesh {time.perf_counter() - t0:.1f} s"
+        notes.append(f"mesh {time.perf_counter() - t0:.1f} s")
+    note = ", ".join(notes)
     metrics = evaluate_outputs(seq_dir, run_dir / "poses.tum", mesh_path, cfg_eval, run_dir)
     return MethodResult(name, summary.frames, summary.fps, clock.fps_after_first(),
                         summary.duration_s, metrics, summary.lost, summary.dropped,
