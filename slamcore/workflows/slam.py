@@ -319,6 +319,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
 def _refine(system: SlamSystem, loop: _Loop, progress: ProgressCallback) -> None:
     """The final refinement, timed apart from the frames (timing.json's refine_s)."""
     total = system.cfg.mapping.final_iterations
+    if total <= 0 or system.mode == Mode.TRACK:
+        return
     start = time.perf_counter()
 
     def on_step(done: int, loss: torch.Tensor) -> None:
