@@ -66,6 +66,7 @@ def _compile() -> ModuleType:
     from torch.utils.cpp_extension import load
 
     tag = _cpu_tag()
+    _LOG.info("loading the C++ hash-grid kernel (compiled on first use on a machine: ~30 s)")
     flags = ["-O3", "-fopenmp", "-ffp-contract=off"] + (["-march=native"] if tag else [])
     return load(name=f"slamcore_hashgrid_{tag or 'generic'}", sources=[str(_SOURCE)],
                 extra_cflags=flags, extra_ldflags=["-fopenmp"], verbose=False)

@@ -123,6 +123,13 @@ class SceneField(nn.Module):
         color = torch.sigmoid(logits.to(points.dtype))
         return FieldSample(sdf=raw.squeeze(-1) * self.cfg.truncation, color=color)
 
+    def warm_up(self, device: torch.device) -> None:
+        """Resolve the encoding backends now, by one query without gradient: the C++ kernel
+        is compiled on its first use (about 30 s, once per machine and kernel version), and a
+        run's frame timing should not include that."""
+        with torch.no_grad():
+            self.query(torch.zeros(1, 3, dtype=self._dtype(), device=device))
+
     def sdf(self, points: Tensor) -> Tensor:
         """SDF alone (no colour decoder). Shape: (N, 3) -> (N,). Convention: metres."""
         return self._sdf_head(self._encode(points), points.dtype)[:, 0] * self.cfg.truncation

@@ -279,6 +279,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
     torch.manual_seed(job.cfg.system.seed)
     bounds = torch.as_tensor(seq.bounds, dtype=torch.float32, device=device)
     field = SceneField(job.cfg.field, bounds, make_generator(job.cfg.system.seed)).to(device)
+    field.warm_up(device)  # a first-ever kernel build stays out of the frame timing
     run, manifest = _open_run(job, seq, device, field)
     system = SlamSystem(job.cfg, field, seq.intrinsics, bounds,
                         make_generator(job.cfg.system.seed, device), job.mode)
