@@ -42,7 +42,7 @@ from slamcore.utils.runtime import device_name
 from slamcore.workflows.evaluate import evaluate_files, evaluate_run, read_sequence_info, run_cameras
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.prepare import PrepareOptions, prepare
-from slamcore.workflows.progress import ProgressEvent
+from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
 from slamcore.workflows.slam import SlamJob, run_job, suggest_preset, suggest_realtime_preset
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
@@ -131,7 +131,7 @@ class _FrameClock:
         self.stamps: list[float] = []
 
     def __call__(self, ev: ProgressEvent) -> None:
-        if ev.stage != "refine":  # frames only: the final refinement is timed apart
+        if ev.stage != REFINE_STAGE:  # frames only: the final refinement is timed apart
             self.stamps.append(time.perf_counter())
 
     def fps_after_first(self) -> float:

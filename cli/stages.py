@@ -13,7 +13,7 @@ from cli.common import console, out, print_written, user_errors
 from slamcore.config import SlamConfig, build_config
 from slamcore.workflows.demo import demo
 from slamcore.workflows.mesh import mesh_run
-from slamcore.workflows.progress import ProgressEvent
+from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
 from slamcore.workflows.slam import (
     SlamJob,
     SlamSummary,
@@ -69,7 +69,7 @@ class _Display:
         self.last_ate = math.nan
 
     def __call__(self, ev: ProgressEvent) -> None:
-        if ev.stage == "refine":  # after the last frame
+        if ev.stage == REFINE_STAGE:  # after the last frame
             if self.refine is None:
                 self.refine = self.bar.add_task("refine", total=ev.total, info="")
             self.bar.update(self.refine, completed=ev.done, info=f"loss {ev.loss:.4g}")

@@ -123,12 +123,20 @@ class SlamSystem:
             self.keyframes.set_poses(result.keyframe_poses)
         return result.current_pose, result.loss
 
+    @property
+    def refine_iterations(self) -> int:
+        """Iterations `refine` will run: `mapping.final_iterations`, or 0 when there is
+        nothing to refine (tracking only, or no keyframes)."""
+        if self.mode == Mode.TRACK or len(self.keyframes) == 0:
+            return 0
+        return max(0, self.cfg.mapping.final_iterations)
+
     def refine(self, on_step: Callable[[int, Tensor], None] | None = None) -> float:
-        """The final refinement after the last frame (`mapping.final_iterations` on the
-        keyframes' rays; their poses too in SLAM mode). Returns the last loss (NaN when there
-        is nothing to do: no iterations configured, tracking only, or no keyframes)."""
-        n = self.cfg.mapping.final_iterations
-        if n <= 0 or self.mode == Mode.TRACK or len(self.keyframes) == 0:
+        """The final refinement after the last frame (`refine_iterations` on the keyframes'
+        rays; their poses too in SLAM mode). Returns the last loss (NaN when there is nothing
+        to do)."""
+        n = self.refine_iterations
+        if n == 0:
             return float("nan")
         ba = self.mode == Mode.SLAM and self.cfg.mapping.bundle_adjust
         result = self.mapper.refine(self.keyframes, n, ba, on_step)

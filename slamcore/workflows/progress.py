@@ -6,6 +6,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 
+#: `ProgressEvent.stage` of the final refinement after the last frame (frame events carry the
+#: job's mode: slam, map or track).
+REFINE_STAGE = "refine"
+
+
 @dataclass(frozen=True)
 class ProgressEvent:
     """One step of a long job. `total` may be 0 when unknown."""

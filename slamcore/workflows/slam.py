@@ -26,7 +26,7 @@ from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
-from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
+from slamcore.workflows.progress import REFINE_STAGE, ProgressCallback, ProgressEvent, no_progress
 
 log = logging.getLogger(__name__)
 
@@ -230,7 +230,7 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
         "device": device_name(device), "frames": loop.frames_timed,
         "duration_s": loop.elapsed_s, "fps": fps, "lost_frames": system.counters.lost,
         "skipped_frames": system.counters.skipped, "dropped_frames": loop.dropped,
-        "refine_iterations": system.cfg.mapping.final_iterations if mode != Mode.TRACK else 0,
+        "refine_iterations": system.refine_iterations,
         "refine_s": loop.refine_s,
         "realtime": system.cfg.realtime.enabled, "mode": mode.value}))
     stage = {Mode.SLAM: "run", Mode.MAP: "map", Mode.TRACK: "track"}[mode]
@@ -319,14 +319,14 @@ def _run_job(job: SlamJob, progress: ProgressCallback) -> SlamSummary:
 
 def _refine(system: SlamSystem, loop: _Loop, progress: ProgressCallback) -> None:
     """The final refinement, timed apart from the frames (timing.json's refine_s)."""
-    total = system.cfg.mapping.final_iterations
-    if total <= 0 or system.mode == Mode.TRACK:
+    total = system.refine_iterations
+    if total == 0:
         return
     start = time.perf_counter()
 
     def on_step(done: int, loss: torch.Tensor) -> None:
         if done % 10 == 0 or done == total:  # reading the loss synchronises a GPU
-            progress(ProgressEvent(stage="refine", done=done, total=total, loss=float(loss)))
+            progress(ProgressEvent(stage=REFINE_STAGE, done=done, total=total, loss=float(loss)))
 
     system.refine(on_step)
     loop.refine_s = time.perf_counter() - start
