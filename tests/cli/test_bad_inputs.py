@@ -1,15 +1,18 @@
-"""Bad input, tried as a new user would, through the real `slam` executable in a subprocess:
+"""Bad input, tried as a new user would, through `slam`'s entry point in a subprocess:
 every case ends in one line naming what is wrong, exit code 1 (2 for usage), no traceback,
 and a refused run leaves no run folder. The README's table "What bad input looks like" lists
 these cases by id (test_readme_lists_every_case keeps the two in step).
 
-The cases run concurrently (one `slam` process each, as many at a time as there are CPUs):
-most of each one's cost is the interpreter starting."""
+Each case is a fork of one process that has loaded `slam` (tests/cli/slam_forks.py), as
+many at a time as there are CPUs: most of a refused command's cost is loading torch, once
+here instead of once per case. test_a_fork_answers_as_the_executable_does runs some cases
+through the installed executable too and compares."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -23,6 +26,7 @@ import pytest
 from slamcore.checkpoint import Manifest, RunFolder
 from slamcore.config import build_config, to_dict
 from slamcore.data.sequence import Sequence
+from tests.cli.slam_forks import Command, run_forked
 from tests.cli.slam_subprocess import slam, user_env
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -291,25 +295,31 @@ class Outcome:
     created: bool
 
 
-def _one(case: Case, tmp: Path) -> Outcome:
+ENV = user_env(columns=400)  # one line stays one line
+
+
+def _command(case: Case, tmp: Path) -> Command:
     tmp.mkdir(parents=True)
-    args = case.setup(tmp)
-    proc = slam(*args, cwd=tmp, env=user_env(columns=400))  # one line stays one line
-    created = case.no_output is not None and (tmp / case.no_output).exists()
-    return Outcome(proc.returncode, proc.stdout + proc.stderr, created)
+    return Command(case.setup(tmp), tmp, ENV)
+
+
+def _created(case: Case, tmp: Path) -> bool:
+    return case.no_output is not None and (tmp / case.no_output).exists()
 
 
 @pytest.fixture(scope="module")
 def outcomes(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
              ) -> dict[str, Outcome]:
-    """Every selected case's outcome, run concurrently (only those `-k` selected)."""
+    """Every selected case's outcome (only those `-k` selected), forked concurrently."""
     chosen = {item.callspec.params["case"].id for item in request.session.items
               if hasattr(item, "callspec")
               and isinstance(item.callspec.params.get("case"), Case)}
     base = tmp_path_factory.mktemp("bad")
-    with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        futures = {c.id: pool.submit(_one, c, base / c.id) for c in CASES if c.id in chosen}
-        return {k: f.result() for k, f in futures.items()}
+    cases = [c for c in CASES if c.id in chosen]
+    results = run_forked([_command(c, base / c.id) for c in cases],
+                         workers=max(2, os.cpu_count() or 2))
+    return {c.id: Outcome(r.returncode, r.stdout + r.stderr, _created(c, base / c.id))
+            for c, r in zip(cases, results)}
 
 
 def test_the_table_is_large_and_ids_are_unique() -> None:
@@ -327,6 +337,35 @@ def test_bad_input_is_one_clear_line(case: Case, outcomes: dict[str, Outcome]) -
         assert "error:" in got.output
         assert "failed unexpectedly" not in got.output, got.output  # a known error, not the net
     assert not got.created, f"{case.no_output} was created: {got.output}"
+
+
+#: One case of each stage the forks run: a run refused at its first frame, a run folder
+#: refused by `slam mesh`, and an evaluation that succeeds (it prints the metrics table).
+PARITY = ["depth-corrupt", "manifest-not-json", "ply-quad-face"]
+
+
+def _untimed(text: str) -> str:
+    """`text` with its durations ("(0.4 s)") blanked: the one thing two runs may differ in."""
+    return re.sub(r"\d+(\.\d+)? s\b", "_ s", text)
+
+
+def _executable(case: Case, tmp: Path) -> subprocess.CompletedProcess[str]:
+    tmp.mkdir(parents=True)
+    return slam(*case.setup(tmp), cwd=tmp, env=ENV)
+
+
+def test_a_fork_answers_as_the_executable_does(tmp_path: Path) -> None:
+    cases = [c for c in CASES if c.id in PARITY]
+    assert len(cases) == len(PARITY)
+    forked = run_forked([_command(c, tmp_path / "fork" / c.id) for c in cases])
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        real = list(pool.map(lambda c: _executable(c, tmp_path / "exe" / c.id), cases))
+    for case, fork, proc in zip(cases, forked, real):
+        same = (fork.stdout + fork.stderr).replace(str(tmp_path / "fork"), str(tmp_path / "exe"))
+        assert ((fork.returncode, _untimed(same))
+                == (proc.returncode, _untimed(proc.stdout + proc.stderr))), case.id
+        assert _created(case, tmp_path / "fork" / case.id) == _created(case, tmp_path / "exe"
+                                                                         / case.id)
 
 
 _FAULT = """
