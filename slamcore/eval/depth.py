@@ -72,7 +72,7 @@ def virtual_views(gt: TriangleMesh | SurfaceSampler, n: int, rng: np.random.Gene
     Shape: (n, 4, 4) c2w.
     """
     sampler = gt if isinstance(gt, SurfaceSampler) else SurfaceSampler(gt)
-    lo, hi = sampler.mesh.bounds()
+    lo, hi = sampler.bounds
     origins = lo + rng.random((n, 3)) * (hi - lo)
     targets = sampler(n, rng) + rng.normal(scale=target_jitter, size=(n, 3))
     return look_at(origins, targets)

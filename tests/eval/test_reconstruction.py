@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from slamcore.errors import EvaluationError
 from slamcore.eval.inputs import check_mesh, check_same_units
@@ -94,6 +95,16 @@ def test_fast_path_agrees_with_brute_force_nearest_neighbours() -> None:
     assert r.completion_ratio == pytest.approx(100 * np.mean(brute_comp < 0.05))
     p, q = 100 * np.mean(brute_acc < 0.03), 100 * np.mean(brute_comp < 0.03)
     assert r.fscore == pytest.approx(2 * p * q / (p + q))
+
+
+def test_nearest_distances_agree_with_scipy_for_far_query_points() -> None:
+    """Unseen ground truth lies metres from a partial reconstruction: the case that made
+    scipy's tree slow, and the one where a float32 search would round."""
+    rng = np.random.default_rng(8)
+    points = rng.random((20_000, 3))
+    query = np.concatenate([rng.random((5_000, 3)), 3.0 + 5.0 * rng.random((5_000, 3))])
+    ref, _ = cKDTree(points).query(query, k=1)
+    np.testing.assert_allclose(nearest_distances(query, points), ref, rtol=1e-12, atol=0)
 
 
 def test_icp_removes_a_small_misalignment() -> None:
