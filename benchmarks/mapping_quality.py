@@ -42,12 +42,18 @@ def synthetic_mapping(args: argparse.Namespace, out: Path) -> dict[str, float]:
     start = time.perf_counter()
     summary = run_job(SlamJob(seq, run, build_config(args.preset), "map"))
     mesh_run(run)
-    report = evaluate_run(run, dataclasses.replace(EvalConfig(), n_views=args.views))
-    head = report.metrics.headline()
-    return {"frames": summary.frames, "map_s": summary.duration_s,
-            "total_s": time.perf_counter() - start, "acc_cm": 100 * head.accuracy_m,
-            "comp_cm": 100 * head.completion_m, "ratio_pct": head.completion_ratio,
-            "depth_l1_cm": 100 * head.depth_l1_m if head.depth_l1_m is not None else float("nan")}
+    figures: dict[str, float] = {"frames": summary.frames, "map_s": summary.duration_s}
+    for protocol in args.protocols.split(","):
+        views = args.views if protocol == "own" else EvalConfig().n_views  # coslam: its 1000
+        cfg = dataclasses.replace(EvalConfig(), n_views=views, protocol=protocol)  # type: ignore[arg-type]
+        head = evaluate_run(run, cfg, metrics_path=run / f"metrics-{protocol}.json"
+                            ).metrics.headline()
+        depth = head.depth_l1_m if head.depth_l1_m is not None else float("nan")
+        figures |= {f"{protocol}_acc_cm": 100 * head.accuracy_m,
+                    f"{protocol}_comp_cm": 100 * head.completion_m,
+                    f"{protocol}_ratio_pct": head.completion_ratio,
+                    f"{protocol}_depth_l1_cm": 100 * depth}
+    return figures | {"total_s": time.perf_counter() - start}
 
 
 def training_depth_l1(run: Path, uniform: int | None, stride: int) -> float:
@@ -94,7 +100,10 @@ def main() -> None:
     parser.add_argument("--scene", default="warehouse")
     parser.add_argument("--preset", default="synthetic")
     parser.add_argument("--tum-preset", default="tum")
-    parser.add_argument("--views", type=int, default=200, help="depth-L1 virtual views")
+    parser.add_argument("--views", type=int, default=200,
+                        help="depth-L1 virtual views of the own protocol (coslam: its 1000)")
+    parser.add_argument("--protocols", default="own",
+                        help="evaluation protocols of the map, comma-separated: own,coslam")
     parser.add_argument("--out", type=Path, default=Path("bench-out/mapping"))
     parser.add_argument("--skip-tum", action="store_true")
     parser.add_argument("--tum-stride", type=int, default=4,

@@ -100,10 +100,12 @@ def nearest_distances(query: NDArray[np.float64], points: NDArray[np.float64]
 
     Shape: query (N, 3), points (M, 3) -> (N,).
     """
-    index = o3d.core.nns.NearestNeighborSearch(
-        o3d.core.Tensor(np.ascontiguousarray(points, dtype=np.float64)))
+    def tensor(a: NDArray[np.float64]) -> o3d.core.Tensor:
+        return o3d.core.Tensor(np.ascontiguousarray(a, dtype=np.float64))  # type: ignore[call-overload]  # a copy
+
+    index = o3d.core.nns.NearestNeighborSearch(tensor(points))
     index.knn_index()
-    _, dist2 = index.knn_search(o3d.core.Tensor(np.ascontiguousarray(query, dtype=np.float64)), 1)
+    _, dist2 = index.knn_search(tensor(query), 1)
     return np.sqrt(dist2.numpy()[:, 0]).astype(np.float64)
 
 
