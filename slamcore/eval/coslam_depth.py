@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-import trimesh
 from numpy.typing import NDArray
 
 from slamcore.errors import EvaluationError
@@ -75,6 +74,8 @@ def view_box(gt: TriangleMesh, kind: str) -> ViewBox:
     """The scaled, offset oriented bounding box of the GT mesh (Co-SLAM `get_cam_position`)."""
     if kind not in BOXES:
         raise EvaluationError(f"unknown view box '{kind}' (valid: {', '.join(BOXES)})")
+    import trimesh  # ~1 s to import, for this protocol only: not at every `slam` start
+
     scale, offset = BOXES[kind]
     mesh = trimesh.Trimesh(gt.vertices, gt.faces, process=False)
     to_origin, extents = trimesh.bounds.oriented_bounds(mesh)
