@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 
 from slamcore.config import build_config
-from slamcore.workflows.slam import suggest_realtime_preset
+from slamcore.workflows.inputs import suggest_realtime_preset
 
 sys.path.insert(0, str(Path(__file__).parent))
 from tracking_quality import CASES, load_speed

@@ -43,10 +43,11 @@ from slamcore.workflows.evaluate import (
     read_sequence_info,
     run_cameras,
 )
+from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.prepare import PrepareOptions, prepare
 from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
-from slamcore.workflows.slam import SlamJob, dataset_preset, run_job, suggest_realtime_preset
+from slamcore.workflows.slam import SlamJob, run_job
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 REALTIME = ["realtime.enabled=true", "realtime.offline=true"]

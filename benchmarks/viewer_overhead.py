@@ -18,8 +18,9 @@ from pathlib import Path
 
 from slamcore.config import build_config
 from slamcore.data.sequence import Sequence
+from slamcore.workflows.inputs import default_sequence, suggest_realtime_preset
 from slamcore.workflows.observers import FrameEvent
-from slamcore.workflows.slam import SlamJob, default_sequence, run_job, suggest_realtime_preset
+from slamcore.workflows.slam import SlamJob, run_job
 from slamcore.workflows.viewer import RerunViewer, make_viewer
 
 

@@ -40,7 +40,7 @@ def _config(sequence: Path, preset: str | None, decoder: str | None, hidden: int
             layers: int | None, color_hidden: int | None, color_layers: int | None,
             device: str, seed: int | None, sets: list[str] | None,
             config: Path | None) -> SlamConfig:
-    from slamcore.workflows.slam import suggest_preset
+    from slamcore.workflows.inputs import suggest_preset
 
     overrides = [f"system.device={device}"]
     if seed is not None:
@@ -149,12 +149,12 @@ def register(app: typer.Typer) -> None:
                                            "rerun-sdk extra).")) -> None:
         """Track and map a prepared sequence (resumes an unfinished run folder; Ctrl-C
         stops after the current frame and saves)."""
-        from slamcore.workflows.slam import (
-            SlamJob,
-            default_run_dir,
+        from slamcore.workflows.inputs import (
             default_sequence,
+            open_inputs,
             suggest_realtime_preset,
         )
+        from slamcore.workflows.runs import default_run_dir
 
         seq = sequence or default_sequence()
         if offline and not realtime:
@@ -163,6 +163,9 @@ def register(app: typer.Typer) -> None:
         cfg = _config(seq, preset or (suggest_realtime_preset(seq) if realtime else None),
                       decoder, hidden, layers, color_hidden, color_layers, device, seed,
                       (live if realtime else []) + list(sets or []), config)
+        open_inputs(seq, cfg)  # bad input is answered before torch loads
+        from slamcore.workflows.slam import SlamJob
+
         job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "slam", force=force,
                       allow_changes=allow_changes)
         _drive(job, "run", viewer)
@@ -177,11 +180,15 @@ def register(app: typer.Typer) -> None:
                 sets: list[str] = SETS, config: Path = CONFIG, force: bool = FORCE,
                 allow_changes: bool = ALLOW_CHANGES) -> None:
         """Fit the field with known poses (ground truth, or an earlier run's estimate)."""
-        from slamcore.workflows.slam import SlamJob, default_run_dir, default_sequence
+        from slamcore.workflows.inputs import default_sequence, open_inputs
+        from slamcore.workflows.runs import default_run_dir
 
         seq = sequence or default_sequence()
         cfg = _config(seq, preset, decoder, hidden, layers, color_hidden, color_layers,
                       device, seed, sets, config)
+        open_inputs(seq, cfg)  # bad input is answered before torch loads
+        from slamcore.workflows.slam import SlamJob
+
         job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "map", poses=poses,
                       force=force, allow_changes=allow_changes)
         _drive(job, "map")
@@ -195,7 +202,8 @@ def register(app: typer.Typer) -> None:
                   device: str = DEVICE, sets: list[str] = SETS) -> None:
         """Track a sequence against the field already in RUN (made by `slam map`); writes
         RUN/track/ (poses.tum, timing.json, config.json) and leaves the map unchanged."""
-        from slamcore.workflows.slam import SlamJob, default_sequence, find_run_dir, run_config
+        from slamcore.workflows.inputs import default_sequence
+        from slamcore.workflows.slam import SlamJob, find_run_dir, run_config
 
         seq = sequence or default_sequence()
         run = out_dir or find_run_dir(seq)
@@ -237,7 +245,7 @@ def register(app: typer.Typer) -> None:
         """The main job on the bundled sample data: run, mesh and evaluate, then print the
         headline figures."""
         from slamcore.workflows.demo import demo
-        from slamcore.workflows.slam import default_sequence
+        from slamcore.workflows.inputs import default_sequence
 
         seq = default_sequence()
         # offline: every frame, so the demo's figures do not depend on the machine's load

@@ -33,7 +33,8 @@ def _spec(sequence: Path, out_dir: Path | None, grid: tuple[str | None, str | No
           colour: tuple[int | None, int | None], variants: str | None, seeds: int,
           preset: str | None, workers: int, backend: str, ray_address: str | None, device: str,
           sets: list[str], eval_points: int | None, eval_views: int | None) -> SweepSpec:
-    from slamcore.workflows.slam import default_run_dir, suggest_preset
+    from slamcore.workflows.inputs import suggest_preset
+    from slamcore.workflows.slam import default_run_dir
 
     decoders, hidden, layers = grid
     if (decoders is None) == (variants is None):
@@ -167,7 +168,7 @@ def register(app: typer.Typer) -> None:
         """Decoder ablation: run, mesh and evaluate every decoder x hidden x layers x seed
         (or each --variants item; resumable), then write the table (report.md, report.csv)
         and charts."""
-        from slamcore.workflows.slam import default_sequence
+        from slamcore.workflows.inputs import default_sequence
         from slamcore.workflows.sweep import report_sweep
 
         seq = sequence or default_sequence()

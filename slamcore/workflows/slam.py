@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from slamcore.checkpoint import Manifest, RunFolder, check_compatible
-from slamcore.config import PRESETS, SlamConfig, to_dict, validate
+from slamcore.config import SlamConfig, to_dict, validate
 from slamcore.data.frame import Frame
 from slamcore.data.sequence import Sequence, match_timestamps
 from slamcore.errors import DataError, EvaluationError, RunFolderError
@@ -31,6 +31,7 @@ from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
+from slamcore.workflows.inputs import open_inputs
 from slamcore.workflows.observers import FrameEvent, FrameObserver, Observers
 from slamcore.workflows.progress import (
     FIRST_FRAME_STAGE,
@@ -87,48 +88,6 @@ class SlamSummary:
     refine_resumed_at: int = 0  # the iteration this job resumed the refinement at (0: start)
 
 
-#: The dataset preset (Co-SLAM's budget for that kind of data) of each source format.
-PRESET_FOR_SOURCE = {"tum": "tum", "replica": "replica", "scannet": "scannet",
-                     "synthetic": "synthetic", "sevenscenes": "scannet", "folder": "replica"}
-#: Where the default preset is not the dataset preset: the generator's sequences (the
-#: bundled sample among them) default to `quick`, well under a minute on 2 cores.
-DEFAULT_PRESET_FOR_SOURCE = {**PRESET_FOR_SOURCE, "synthetic": "quick"}
-
-
-def default_sequence() -> Path:
-    """The bundled sample sequence (`sample_data/` at the repository root)."""
-    path = Path(__file__).resolve().parents[2] / "sample_data"
-    if not (path / "sequence.json").is_file():
-        raise DataError(f"no SEQUENCE given and the bundled sample sequence {path} is missing; "
-                        "regenerate it with scripts/make_sample_data.sh")
-    return path
-
-
-def suggest_preset(sequence: Path) -> str:
-    """The default preset of a prepared sequence (from its source format)."""
-    return DEFAULT_PRESET_FOR_SOURCE.get(Sequence(sequence).meta.source_format, "replica")
-
-
-def dataset_preset(sequence: Path) -> str:
-    """The dataset preset (Co-SLAM's budget) matching a prepared sequence's source format."""
-    return PRESET_FOR_SOURCE.get(Sequence(sequence).meta.source_format, "replica")
-
-
-def suggest_realtime_preset(sequence: Path) -> str:
-    """`realtime-<dataset>` when the sequence's dataset has one, `realtime` otherwise."""
-    name = f"realtime-{dataset_preset(sequence)}"
-    return name if name in PRESETS else "realtime"
-
-
-def working_sequence(seq: Sequence, cfg: SlamConfig) -> Sequence:
-    """The sequence read at the realtime working resolution (aspect kept, never upscaled)."""
-    if not cfg.realtime.enabled:
-        return seq
-    w, h = seq.intrinsics.width, seq.intrinsics.height
-    scale = min(1.0, cfg.realtime.working_width / w, cfg.realtime.working_height / h)
-    if scale >= 1.0:
-        return seq
-    return seq.resized(max(1, round(w * scale)), max(1, round(h * scale)))
 
 
 def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
@@ -384,8 +343,7 @@ def _observe(watch: Observers, loop: _Loop, report: FrameReport | None, system: 
 
 
 def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> SlamSummary:
-    validate(job.cfg)  # every key, before anything is written
-    seq = working_sequence(Sequence(job.sequence), job.cfg)
+    seq = open_inputs(job.sequence, job.cfg)  # every key and the first frame, before any write
     device = resolve_device(job.cfg.system.device)
     if job.cfg.system.threads > 0:
         torch.set_num_threads(job.cfg.system.threads)
@@ -396,7 +354,6 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
                            "(a machine's first run compiles them: ~30-60 s)"))
     field.warm_up(device)  # a first-ever kernel build stays out of the frame timing
     progress(ProgressEvent(stage=KERNEL_STAGE, done=1, total=1, message="kernels ready"))
-    seq.frame(0)  # an unreadable first frame is refused before the run folder is written
     run, manifest = _open_run(job, seq, device, field)
     if _is_complete(manifest, job):
         return _complete_summary(run, seq)

@@ -17,9 +17,10 @@ from slamcore.errors import ConfigError, DataError, RunFolderError
 from slamcore.eval.protocol import MeshOrigin, read_origin
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
+from slamcore.workflows.inputs import suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.progress import ProgressEvent
-from slamcore.workflows.slam import SlamJob, run_job, suggest_realtime_preset
+from slamcore.workflows.slam import SlamJob, run_job
 
 
 def _cfg(**kw):  # type: ignore[no-untyped-def]
