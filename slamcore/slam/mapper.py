@@ -15,6 +15,7 @@ from torch import Tensor, nn
 
 from slamcore.config import MappingConfig
 from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.slam.adam import Adam
 from slamcore.slam.frames import FrameTensors, PixelSample, sample_pixels
 from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.objective import Objective
@@ -35,12 +36,12 @@ class MapResult:
     current_pose: Tensor
 
 
-def build_map_optimizer(field: nn.Module, cfg: MappingConfig) -> torch.optim.Adam:
+def build_map_optimizer(field: nn.Module, cfg: MappingConfig) -> Adam:
     """Adam over the field, as Co-SLAM's map optimiser: grid tables at `lr` with eps 1e-15
     (sparse hash-table gradients would otherwise be damped by eps), decoders at `lr` with
     weight decay, betas (0.9, 0.99)."""
     groups = field.parameter_groups()  # type: ignore[operator]
-    return torch.optim.Adam([
+    return Adam([
         {"params": groups.grid, "lr": cfg.lr, "weight_decay": 0.0, "eps": GRID_ADAM_EPS},
         {"params": groups.decoder, "lr": cfg.lr, "weight_decay": cfg.decoder_weight_decay},
     ], betas=(0.9, 0.99))

@@ -11,6 +11,7 @@ import torch
 from torch import Tensor, nn
 
 from slamcore.geometry.lie import apply_update
+from slamcore.slam.adam import Adam
 
 
 class PoseUpdates(nn.Module):
@@ -31,8 +32,8 @@ class PoseUpdates(nn.Module):
         """Current poses. Shape: (K, 4, 4)."""
         return apply_update(self.base, self.omega, self.tau)  # type: ignore[arg-type]
 
-    def optimizer(self, lr_rot: float, lr_trans: float) -> torch.optim.Adam:
-        return torch.optim.Adam([{"params": [self.omega], "lr": lr_rot},
+    def optimizer(self, lr_rot: float, lr_trans: float) -> Adam:
+        return Adam([{"params": [self.omega], "lr": lr_rot},
                                  {"params": [self.tau], "lr": lr_trans}])
 
 
