@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,17 +17,8 @@ from numpy.typing import NDArray
 
 from slamcore.data.detect import locate
 from slamcore.data.frame import Frame
-from slamcore.data.meshrender import (
-    MESH_SUFFIXES,
-    REPLICA_CAMERA,
-    REPLICA_DEPTH_SCALE,
-    MeshSequence,
-    read_trajectory,
-    vertex_colors_or_grey,
-)
 from slamcore.data.meta import SequenceMeta, bounds_tuple, read_meta
-from slamcore.data.parsers import PARSERS, ParserOptions, RawSequence
-from slamcore.data.parsers.common import apply_camera_flags
+from slamcore.data.parsers import PARSERS
 from slamcore.data.preprocess import (
     FrameRange,
     PreprocessOptions,
@@ -39,64 +30,30 @@ from slamcore.data.preprocess import (
     parse_size,
     sample_evenly,
 )
-from slamcore.data.rosbag.sequence import BagSequence, read_bag_sequence
+from slamcore.data.rosbag.sequence import read_bag_sequence
 from slamcore.data.rosbag.topics import TopicChoice, TopicInfo, is_bag, open_bag, topics_of
 from slamcore.data.sequence import META_FILE, write_sequence
 from slamcore.errors import ConfigError, DataError
-from slamcore.formats.images import DEPTH_MAX_UNITS
-from slamcore.formats.ply import read_ply
-from slamcore.geometry.intrinsics import Intrinsics
-from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.workflows.prepare_sources import (
+    PrepareOptions,
+    Source,
+    bag_source,
+    dataset_source,
+    is_mesh_source,
+    parser_options,
+    render_source,
+    synthetic_scenes,
+    synthetic_source,
+)
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
 
 log = logging.getLogger(__name__)
 
 KINDS = (*PARSERS, "synthetic", "render", "rosbag")
-SYNTHETIC_FRAMES = 100
-SYNTHETIC_DEPTH_SCALE = 5000.0
 NO_GT_PADDING = 1.0
 
 __all__ = ["KINDS", "PrepareOptions", "PrepareResult", "TopicInfo", "bag_topics", "default_output", "parse_bounds",
            "parse_crop", "parse_frame_range", "parse_size", "prepare", "synthetic_scenes"]
-
-
-@dataclass(frozen=True)
-class PrepareOptions:
-    """Every `slam prepare` option, as the user gave it (strings are parsed by `prepare`).
-
-    `frames` is START:STOP:STEP for datasets and a frame count for `synthetic`; `resize` is
-    WxH (for `synthetic`: the rendered size); `crop` N or L,T,R,B pixel margins; `bounds`
-    XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX metres. Convention: depth limits in metres, 0 = none."""
-
-    frames: str | None = None
-    resize: str | None = None
-    crop: str | None = None
-    depth_min: float = 0.0
-    depth_max: float = 0.0
-    border: int = 0
-    mask_invalid: bool = True
-    denoise: str = "none"
-    flying_pixels: bool = False
-    flying_threshold: float = 0.05
-    color_normalization: bool = False
-    noise: bool = False
-    seed: int = 0
-    bounds: str | None = None
-    bounds_padding: float = 0.1
-    fx: float | None = None
-    fy: float | None = None
-    cx: float | None = None
-    cy: float | None = None
-    depth_scale: float | None = None
-    trajectory: Path | None = None
-    tum_camera: str | None = None
-    undistort: bool = True
-    scene: str | None = None
-    size: str | None = None  # render: WxH before --resize (default Replica's 1200x680)
-    rgb_topic: str | None = None
-    depth_topic: str | None = None
-    info_topic: str | None = None
-    pose_topic: str | None = None
 
 
 @dataclass(frozen=True)
@@ -109,33 +66,6 @@ class PrepareResult:
     kind: str
     source_root: Path | None
     skipped: tuple[int, ...] = ()  # render: source frames with no valid depth, not written
-
-
-@dataclass(frozen=True)
-class _Source:
-    """A frame source before preprocessing (a parsed dataset or the generator's frames)."""
-
-    name: str
-    source_format: str
-    root: str
-    intrinsics: Intrinsics
-    load: Callable[[int], Frame]
-    has_pose: list[bool]
-    depth_scale: float
-    mesh: TriangleMesh | None = None
-    bounds: NDArray[np.float64] | None = None
-    undistorted: bool = False
-    color_resized: bool = False
-    bounds_origin: str = "generator"
-    rendered: MeshSequence | None = None
-    resize: tuple[int, int] | None = None  # size rendered at, when --resize renders directly
-
-
-def synthetic_scenes() -> list[str]:
-    """Scene names of the synthetic generator."""
-    from slamcore.data.synthetic import scene_names
-
-    return scene_names()
 
 
 def default_output(source: Path | str, scene: str | None = None) -> Path:
@@ -162,39 +92,6 @@ def _preprocess_options(opts: PrepareOptions, synthetic: bool,
         bounds_padding=opts.bounds_padding)
 
 
-def _parser_options(opts: PrepareOptions) -> ParserOptions:
-    return ParserOptions(fx=opts.fx, fy=opts.fy, cx=opts.cx, cy=opts.cy,
-                         depth_scale=opts.depth_scale, trajectory=opts.trajectory,
-                         tum_camera=opts.tum_camera, undistort=opts.undistort)
-
-
-def _read_mesh(path: Path | None) -> TriangleMesh | None:
-    return None if path is None else _load_mesh(path)
-
-
-def _load_mesh(path: Path) -> TriangleMesh:
-    mesh = read_ply(path)
-    if mesh.is_empty:
-        raise DataError(f"ground-truth mesh {path} holds no triangles")
-    return mesh
-
-
-def _dataset_source(raw: RawSequence) -> _Source:
-    return _Source(name=raw.name, source_format=raw.source_format, root=str(raw.root.resolve()),
-                   intrinsics=raw.intrinsics, load=raw.load,
-                   has_pose=[f.pose is not None for f in raw.frames],
-                   depth_scale=raw.depth_scale, mesh=_read_mesh(raw.gt_mesh),
-                   undistorted=raw.distortion is not None,
-                   color_resized=raw.color_to_depth_size)
-
-
-def _bag_source(bag: BagSequence) -> _Source:
-    return _Source(name=bag.path.resolve().stem, source_format="rosbag",
-                   root=str(bag.path.resolve()), intrinsics=bag.intrinsics, load=bag.load,
-                   has_pose=[f.pose is not None for f in bag.frames],
-                   depth_scale=bag.depth_scale, undistorted=bag.distortion is not None)
-
-
 def bag_topics(path: Path) -> list[TopicInfo]:
     """The topics of a ROS 1 / ROS 2 recording with their types and message counts."""
     with open_bag(Path(path)) as reader:
@@ -209,7 +106,7 @@ def _prepare_bag(path: Path, out: Path | None, options: PrepareOptions,
     given = TopicChoice(rgb=options.rgb_topic, depth=options.depth_topic,
                         info=options.info_topic, pose=options.pose_topic)
     with open_bag(path) as reader:
-        src = _bag_source(read_bag_sequence(reader, path, given, _parser_options(options)))
+        src = bag_source(read_bag_sequence(reader, path, given, parser_options(options)))
         indices = pre_opts.frames.indices(len(src.has_pose))
         if not indices:
             raise DataError(f"--frames {pre_opts.frames} selects none of the "
@@ -219,64 +116,7 @@ def _prepare_bag(path: Path, out: Path | None, options: PrepareOptions,
                          source_root=path)
 
 
-def _synthetic_source(opts: PrepareOptions) -> _Source:
-    from slamcore.data.synthetic import generate_sequence
-
-    scene = opts.scene or synthetic_scenes()[0]
-    if scene not in synthetic_scenes():
-        raise ConfigError(f"unknown synthetic scene '{scene}' "
-                          f"(valid: {', '.join(synthetic_scenes())})")
-    try:
-        n = int(opts.frames) if opts.frames else SYNTHETIC_FRAMES
-    except ValueError:
-        raise ConfigError(f"--frames '{opts.frames}' must be a frame count for synthetic") from None
-    width, height = parse_size(opts.resize) if opts.resize else (640, 480)
-    syn = generate_sequence(scene, n, opts.seed, opts.noise, width, height)
-    frames = syn.frames
-    return _Source(name=syn.name, source_format="synthetic", root=f"synthetic:{scene}",
-                   intrinsics=syn.intrinsics, load=lambda i: frames[i],
-                   has_pose=[True] * len(frames),
-                   depth_scale=SYNTHETIC_DEPTH_SCALE, mesh=syn.mesh,
-                   bounds=np.asarray(syn.bounds, dtype=np.float64))
-
-
-def is_mesh_source(source: Path | str) -> bool:
-    """Whether `source` names a mesh file (then its kind is `render`)."""
-    path = Path(source)
-    return path.suffix.lower() in MESH_SUFFIXES and path.is_file()
-
-
-def _render_intrinsics(opts: PrepareOptions) -> Intrinsics:
-    intr = REPLICA_CAMERA
-    if opts.size:
-        width, height = parse_size(opts.size, "--size")
-        intr = intr.resized(width, height) if (width, height) != (intr.width, intr.height) \
-            else intr
-    intr = apply_camera_flags(intr, _parser_options(opts))
-    return intr.resized(*parse_size(opts.resize)) if opts.resize else intr
-
-
-def _render_source(mesh_path: Path, opts: PrepareOptions) -> _Source:
-    """Frames ray-cast from the mesh at `mesh_path` along `opts.trajectory`."""
-    if opts.trajectory is None:
-        raise ConfigError(f"rendering {mesh_path} needs --trajectory FILE (the camera path)")
-    mesh = _load_mesh(Path(mesh_path))
-    traj = read_trajectory(opts.trajectory)
-    intr = _render_intrinsics(opts)
-    scale = opts.depth_scale or REPLICA_DEPTH_SCALE
-    rendered = MeshSequence(vertex_colors_or_grey(mesh, mesh_path), traj, intr,
-                            max_depth=DEPTH_MAX_UNITS / scale)
-    cams = traj.positions
-    lo = np.minimum(mesh.bounds()[0], cams.min(0)) - opts.bounds_padding
-    hi = np.maximum(mesh.bounds()[1], cams.max(0)) + opts.bounds_padding
-    return _Source(name=Path(mesh_path).stem, source_format="render",
-                   root=str(Path(mesh_path).resolve()), intrinsics=intr, load=rendered.frame,
-                   has_pose=[True] * len(traj), depth_scale=scale, mesh=mesh,
-                   bounds=np.stack([lo, hi]), bounds_origin="mesh", rendered=rendered,
-                   resize=parse_size(opts.resize) if opts.resize else None)
-
-
-def _check_range(frames: FrameRange, src: _Source, trajectory: Path | None) -> None:
+def _check_range(frames: FrameRange, src: Source, trajectory: Path | None) -> None:
     """--frames must not ask for poses the trajectory does not have."""
     n = len(src.has_pose)
     asked = [v for v in (frames.start, frames.stop) if v is not None]
@@ -285,7 +125,7 @@ def _check_range(frames: FrameRange, src: _Source, trajectory: Path | None) -> N
                         f"({n} poses)")
 
 
-def _drop_empty(src: _Source, indices: list[int], progress: ProgressCallback) -> list[int]:
+def _drop_empty(src: Source, indices: list[int], progress: ProgressCallback) -> list[int]:
     """`indices` without the frames whose view holds no valid depth (reported)."""
     if src.rendered is None:
         return indices
@@ -326,7 +166,7 @@ class _Sample:
     pre: Preprocessor
 
 
-def _sample(src: _Source, pre: Preprocessor, indices: list[int],
+def _sample(src: Source, pre: Preprocessor, indices: list[int],
             progress: ProgressCallback) -> _Sample:
     """Scene bounds and their origin, and `pre` with colour gains fitted on the sample."""
     opts = pre.options
@@ -363,7 +203,7 @@ def _check_output(out: Path) -> None:
                         "sequence (no sequence.json); choose another -o")
 
 
-def _convert(src: _Source, pre: Preprocessor, indices: list[int], out: Path,
+def _convert(src: Source, pre: Preprocessor, indices: list[int], out: Path,
              progress: ProgressCallback) -> SequenceMeta:
     sample = _sample(src, pre, indices, progress)
     pre = sample.pre
@@ -412,17 +252,17 @@ def prepare(source: Path | str, out: Path | None = None, kind: str | None = None
             raise DataError(f"mesh file {source} does not exist")
         out = Path(out) if out else default_output(source)
         _check_output(out)
-        src, found = _render_source(Path(source), options), "render"
+        src, found = render_source(Path(source), options), "render"
         _check_range(pre_opts.frames, src, options.trajectory)
     elif synthetic:
         out = Path(out) if out else default_output("synthetic", options.scene)
         _check_output(out)
-        src, found = _synthetic_source(options), "synthetic"
+        src, found = synthetic_source(options), "synthetic"
     else:
         found, root = locate(Path(source), kind)
         out = Path(out) if out else default_output(source)
         _check_output(out)
-        src = _dataset_source(PARSERS[found][1](root, _parser_options(options)))
+        src = dataset_source(PARSERS[found][1](root, parser_options(options)))
     indices = pre_opts.frames.indices(len(src.has_pose))
     if not indices:
         raise DataError(f"--frames {pre_opts.frames} selects none of the "
