@@ -74,7 +74,7 @@ def view_box(gt: TriangleMesh, kind: str) -> ViewBox:
     """The scaled, offset oriented bounding box of the GT mesh (Co-SLAM `get_cam_position`)."""
     if kind not in BOXES:
         raise EvaluationError(f"unknown view box '{kind}' (valid: {', '.join(BOXES)})")
-    import trimesh  # ~1 s to import, for this protocol only: not at every `slam` start
+    import trimesh  # slow to import, and needed by this protocol only: not at every start
 
     scale, offset = BOXES[kind]
     mesh = trimesh.Trimesh(gt.vertices, gt.faces, process=False)

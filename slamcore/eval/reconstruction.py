@@ -95,7 +95,7 @@ def sample_surface(mesh: TriangleMesh, n: int, rng: np.random.Generator) -> NDAr
 def nearest_distances(query: NDArray[np.float64], points: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
     """Distance of each query point to its nearest neighbour in `points` (Open3D's k-d tree,
-    in float64: the same distances as scipy's cKDTree, which takes 5x longer when many query
+    in float64: the same distances as scipy's cKDTree, which is several times slower when many query
     points lie far from `points`, as an incomplete reconstruction's unseen ground truth does).
 
     Shape: query (N, 3), points (M, 3) -> (N,).
