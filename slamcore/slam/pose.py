@@ -34,7 +34,7 @@ class PoseUpdates(nn.Module):
 
     def optimizer(self, lr_rot: float, lr_trans: float) -> Adam:
         return Adam([{"params": [self.omega], "lr": lr_rot},
-                                 {"params": [self.tau], "lr": lr_trans}])
+                     {"params": [self.tau], "lr": lr_trans}])
 
 
 

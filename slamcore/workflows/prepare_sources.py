@@ -106,11 +106,11 @@ def parser_options(opts: PrepareOptions) -> ParserOptions:
                          tum_camera=opts.tum_camera, undistort=opts.undistort)
 
 
-def read_mesh(path: Path | None) -> TriangleMesh | None:
-    return None if path is None else load_mesh(path)
+def _read_mesh(path: Path | None) -> TriangleMesh | None:
+    return None if path is None else _load_mesh(path)
 
 
-def load_mesh(path: Path) -> TriangleMesh:
+def _load_mesh(path: Path) -> TriangleMesh:
     mesh = read_ply(path)
     if mesh.is_empty:
         raise DataError(f"ground-truth mesh {path} holds no triangles")
@@ -121,7 +121,7 @@ def dataset_source(raw: RawSequence) -> Source:
     return Source(name=raw.name, source_format=raw.source_format, root=str(raw.root.resolve()),
                    intrinsics=raw.intrinsics, load=raw.load,
                    has_pose=[f.pose is not None for f in raw.frames],
-                   depth_scale=raw.depth_scale, mesh=read_mesh(raw.gt_mesh),
+                   depth_scale=raw.depth_scale, mesh=_read_mesh(raw.gt_mesh),
                    undistorted=raw.distortion is not None,
                    color_resized=raw.color_to_depth_size)
 
@@ -160,7 +160,7 @@ def is_mesh_source(source: Path | str) -> bool:
     return path.suffix.lower() in MESH_SUFFIXES and path.is_file()
 
 
-def render_intrinsics(opts: PrepareOptions) -> Intrinsics:
+def _render_intrinsics(opts: PrepareOptions) -> Intrinsics:
     intr = REPLICA_CAMERA
     if opts.size:
         width, height = parse_size(opts.size, "--size")
@@ -174,9 +174,9 @@ def render_source(mesh_path: Path, opts: PrepareOptions) -> Source:
     """Frames ray-cast from the mesh at `mesh_path` along `opts.trajectory`."""
     if opts.trajectory is None:
         raise ConfigError(f"rendering {mesh_path} needs --trajectory FILE (the camera path)")
-    mesh = load_mesh(Path(mesh_path))
+    mesh = _load_mesh(Path(mesh_path))
     traj = read_trajectory(opts.trajectory)
-    intr = render_intrinsics(opts)
+    intr = _render_intrinsics(opts)
     scale = opts.depth_scale or REPLICA_DEPTH_SCALE
     rendered = MeshSequence(vertex_colors_or_grey(mesh, mesh_path), traj, intr,
                             max_depth=DEPTH_MAX_UNITS / scale)

@@ -350,8 +350,8 @@ def _untimed(text: str) -> str:
 
 
 def _executable(case: Case, tmp: Path) -> subprocess.CompletedProcess[str]:
-    tmp.mkdir(parents=True)
-    return slam(*case.setup(tmp), cwd=tmp, env=ENV)
+    command = _command(case, tmp)
+    return slam(*command.args, cwd=command.cwd, env=command.env)
 
 
 def test_a_fork_answers_as_the_executable_does(tmp_path: Path) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -69,7 +70,7 @@ def test_an_unknown_group_setting_is_refused() -> None:
         Adam([{"params": _params(2), "amsgrad": True}])
 
 
-def test_a_slam_job_never_imports_torch_dynamo(tiny_sequence, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_a_slam_job_never_imports_torch_dynamo(tiny_sequence: Path, tmp_path: Path) -> None:
     code = ("import sys; from pathlib import Path; from slamcore.config import build_config; "
             "from slamcore.workflows.slam import SlamJob, run_job; "
             f"run_job(SlamJob(Path({str(tiny_sequence)!r}), Path({str(tmp_path / 'run')!r}), "
