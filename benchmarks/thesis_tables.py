@@ -49,10 +49,11 @@ from pathlib import Path
 from slamcore.data.subset import subset_sequence
 from slamcore.errors import SlamError
 from slamcore.utils.atomic import atomic_write_text
+from slamcore.utils.runtime import available_cores
 from slamcore.workflows.slam import SlamJob, run_job
 from slamcore.workflows.sweep import run_sweep, sweep_results
 from slamcore.workflows.sweep_archive import ArchiveResult, archive_sweep, restore_sweep
-from slamcore.workflows.sweep_plan import SweepSpec, available_cores, parse_variants, plan_sweep
+from slamcore.workflows.sweep_plan import SweepSpec, parse_variants, plan_sweep
 from slamcore.workflows.sweep_report import IMPROVEMENT_NOTE, aggregate, markdown_report_table
 
 DEFAULT_SEQUENCE = Path("/work/seqs/office0-600x340")

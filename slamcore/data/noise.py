@@ -15,14 +15,11 @@ Convention: depth float32 metres along the optical axis, 0 = invalid; rgb float3
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
 
-from slamcore.geometry.intrinsics import Intrinsics
-from slamcore.geometry.rays import pixel_directions
+from slamcore.geometry.intrinsics import Intrinsics, camera_directions
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
@@ -67,19 +64,6 @@ def quantise_depth(z: F64, model: DepthNoiseModel = DepthNoiseModel()) -> F64:
     return out
 
 
-@lru_cache(maxsize=4)
-def image_directions(intr: Intrinsics) -> F32:
-    """Camera-frame z = 1 directions through every pixel centre, row-major (cached, read-only).
-
-    Shape: -> (H*W, 3) float32. Convention: OpenCV camera axes (see geometry.rays).
-    """
-    v, u = torch.meshgrid(torch.arange(intr.height, dtype=torch.float64),
-                          torch.arange(intr.width, dtype=torch.float64), indexing="ij")
-    out = pixel_directions(intr, u.reshape(-1), v.reshape(-1)).numpy().astype(np.float32)
-    out.setflags(write=False)
-    return out
-
-
 def grazing_angle(depth: F64, intr: Intrinsics) -> F64:
     """Angle (rad) between each pixel's viewing ray and the surface normal estimated from
     central differences of the back-projected depth; 0 where it cannot be estimated (image
@@ -87,7 +71,7 @@ def grazing_angle(depth: F64, intr: Intrinsics) -> F64:
 
     Shape: (H, W) -> (H, W).
     """
-    rays = image_directions(intr).reshape(depth.shape + (3,))
+    rays = camera_directions(intr).reshape(depth.shape + (3,))
     pts = rays * depth.astype(np.float32)[..., None]
     du = np.zeros_like(pts)
     dv = np.zeros_like(pts)

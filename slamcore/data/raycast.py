@@ -16,8 +16,7 @@ import open3d as o3d
 import open3d.core as o3c
 from numpy.typing import NDArray
 
-from slamcore.data.noise import image_directions
-from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.intrinsics import Intrinsics, camera_directions
 
 F32 = NDArray[np.float32]
 
@@ -74,7 +73,7 @@ def camera_rays(c2w: NDArray[np.float64], intr: Intrinsics) -> tuple[F32, F32]:
     Shape: c2w (4, 4) -> origin (3,), directions (H * W, 3). Convention: c2w, OpenCV axes.
     """
     # einsum: numpy's matmul is ~10x slower for an (N, 3) x (3, 3) product
-    dirs = np.einsum("nj,ij->ni", image_directions(intr), c2w[:3, :3].astype(np.float32))
+    dirs = np.einsum("nj,ij->ni", camera_directions(intr), c2w[:3, :3].astype(np.float32))
     return c2w[:3, 3].astype(np.float32), dirs
 
 

@@ -22,9 +22,9 @@ from slamcore.eval.depth import look_at
 from slamcore.eval.report import Headline, present_columns
 from slamcore.eval.trajectory import AteResult
 from slamcore.formats.ply import write_ply
-from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.intrinsics import Intrinsics, camera_directions
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import camera_directions, raycasting_scene
+from slamcore.mesh.cull import raycasting_scene
 from slamcore.utils.atomic import atomic_write
 
 

@@ -18,9 +18,7 @@ def pixel_directions(intr: Intrinsics, u: Tensor, v: Tensor) -> Tensor:
     Shape: u, v (N,) -> (N, 3), dtype of u.
     """
     u = u.to(torch.get_default_dtype()) if not u.is_floating_point() else u
-    v = v.to(u.dtype)
-    x = (u - intr.cx) / intr.fx
-    y = (v - intr.cy) / intr.fy
+    x, y = intr.normalized(u, v.to(u.dtype))
     return torch.stack([x, y, torch.ones_like(x)], dim=-1)
 
 

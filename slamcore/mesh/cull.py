@@ -22,54 +22,43 @@ depth is z along the optical axis (ray directions have z = 1), 0 = no surface.
 from __future__ import annotations
 
 import logging
+from collections import deque
 from collections.abc import Callable, Iterator
-from functools import lru_cache
 
 import numpy as np
 import open3d as o3d
-import torch
 from numpy.typing import NDArray
 
 from slamcore.config.checks import choices
 from slamcore.config.sections import CullMode
 from slamcore.errors import ConfigError, DataError
-from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.intrinsics import Intrinsics, camera_directions, directions
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.geometry.rays import pixel_directions
 
 log = logging.getLogger(__name__)
 
 CULL_MODES = choices(CullMode)
 
 
+#: The last few scenes built, with the vertex and face arrays they were built from: an
+#: evaluation casts rays at, and measures distances to, the same mesh in several phases.
+_RECENT_SCENES: deque[tuple[NDArray[np.floating], NDArray[np.integer],
+                            o3d.t.geometry.RaycastingScene]] = deque(maxlen=3)
+
+
 def raycasting_scene(mesh: TriangleMesh) -> o3d.t.geometry.RaycastingScene:
-    """An Open3D ray-casting scene holding `mesh` (float32 vertices)."""
+    """An Open3D ray-casting scene holding `mesh` (float32 vertices). A mesh whose vertex and
+    face arrays are the very arrays of one of the last three scenes gets that scene back
+    (its BVH costs about 0.5 s per million faces to build); meshes are never modified in
+    place (TriangleMesh is frozen, and changed meshes are new arrays)."""
+    for vertices, faces, scene in _RECENT_SCENES:
+        if vertices is mesh.vertices and faces is mesh.faces:
+            return scene
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),  # type: ignore[call-overload]
                         o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)))  # type: ignore[call-overload]
+    _RECENT_SCENES.append((mesh.vertices, mesh.faces, scene))
     return scene
-
-
-def block_centres(size: int, stride: int) -> torch.Tensor:
-    """Image coordinates of the centres of the `size // stride` blocks of `stride` pixels
-    along one image axis (the pixel centres themselves for stride 1). Shape: (size // stride,).
-    """
-    return torch.arange(size // stride, dtype=torch.float64) * stride + (stride - 1) / 2
-
-
-@lru_cache(maxsize=8)
-def camera_directions(intr: Intrinsics, stride: int = 1) -> NDArray[np.float32]:
-    """Camera-frame ray directions (z = 1) through every pixel centre, row-major; with
-    `stride` > 1 through the centre of every `stride` x `stride` block of pixels instead.
-    Computed once per camera and stride (the array is read-only).
-
-    Shape: (H * W, 3), or (H // stride * W // stride, 3).
-    """
-    v, u = torch.meshgrid(block_centres(intr.height, stride), block_centres(intr.width, stride),
-                          indexing="ij")
-    dirs = pixel_directions(intr, u.reshape(-1), v.reshape(-1)).numpy().astype(np.float32)
-    dirs.setflags(write=False)
-    return dirs
 
 
 def view_rays(poses: NDArray[np.float64], intr: Intrinsics, stride: int = 1
@@ -179,24 +168,18 @@ def _check_inputs(mode: str, poses: NDArray[np.float64], depth_maps: NDArray | N
 
 def depth_at_pixels(scene: o3d.t.geometry.RaycastingScene, c2w: NDArray[np.float64],
                     intr: Intrinsics, keys: NDArray[np.int64]) -> NDArray[np.float32]:
-    """The mesh's depth at the centres of the pixels `keys` (row-major indices row * W + col),
-    one ray per distinct pixel, in the order of the distinct pixels.
+    """The mesh's depth at the centres of the pixels `keys` (row-major indices row * W + col):
+    one ray per distinct pixel, or, for more keys than an eighth of the pixels, the whole
+    depth image (one ray per pixel).
 
     Shape: keys (K,) -> (K,) float32, 0 where nothing is hit.
     """
     n_pix = intr.height * intr.width
-    if 8 * len(keys) < n_pix:  # few pixels: sort them
-        idx, inverse = np.unique(keys, return_inverse=True)
-    else:  # many: mark them in an image (linear time)
-        need = np.zeros(n_pix, dtype=bool)
-        need[keys] = True
-        idx = np.flatnonzero(need)
-        where = np.zeros(n_pix, dtype=np.int64)
-        where[idx] = np.arange(len(idx))
-        inverse = where[keys]
+    if 8 * len(keys) >= n_pix:  # many: the whole image costs less than finding the distinct
+        return cast_depth(scene, c2w[None], intr).reshape(-1)[keys]
+    idx, inverse = np.unique(keys, return_inverse=True)
     u, v = (idx % intr.width).astype(np.float64), (idx // intr.width).astype(np.float64)
-    cam = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], 1)
-    dirs = cam @ c2w[:3, :3].T
+    dirs = directions(intr, u, v) @ c2w[:3, :3].T
     depth = ray_depth(scene, np.concatenate([np.broadcast_to(c2w[:3, 3], dirs.shape), dirs],
                                             axis=1).astype(np.float32))
     return depth[inverse.reshape(-1)]

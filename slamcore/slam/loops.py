@@ -62,9 +62,8 @@ def keyframe_cloud(frame: FrameTensors, intr: Intrinsics, cfg: LoopConfig,
     depth = frame.depth.detach().cpu().double().numpy()[::cfg.stride, ::cfg.stride]
     v, u = np.nonzero((depth > 0) & (depth < depth_max))
     z = depth[v, u]
-    x = (u * cfg.stride - intr.cx) / intr.fx * z
-    y = (v * cfg.stride - intr.cy) / intr.fy * z
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.stack([x, y, z], -1)))
+    x, y = intr.normalized(u * cfg.stride, v * cfg.stride)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.stack([x * z, y * z, z], -1)))
     cloud = cloud.voxel_down_sample(cfg.voxel)
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=4 * cfg.voxel, max_nn=30))
     cloud.orient_normals_towards_camera_location(np.zeros(3))

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from torch import Tensor
 
 from slamcore.errors import GroundError
-from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.intrinsics import Intrinsics, directions
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +62,7 @@ def floor_normal_in_camera(depth: NDArray[np.float32], intr: Intrinsics,
     v, u = np.mgrid[0:intr.height:stride, 0:intr.width:stride]
     d = depth[v, u].astype(np.float64)
     m = d > 0
-    pts = np.stack([(u[m] - intr.cx) / intr.fx * d[m], (v[m] - intr.cy) / intr.fy * d[m],
-                    d[m]], axis=1)
+    pts = directions(intr, u[m], v[m]) * d[m][:, None]
     area = float(np.median(d[m]) ** 2 * stride**2 / (intr.fx * intr.fy)) if m.any() else 1.0
     ground = fit_ground(pts, np.eye(4)[None], area, opts=GroundOptions(min_floor_area_m2=0.5))
     return ground.up

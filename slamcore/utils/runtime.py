@@ -1,19 +1,25 @@
-"""Device choice, seeding and timing helpers."""
+"""Device choice, seeding and timing helpers. torch is imported only by the device and
+seeding helpers, so that timing a torch-free command (`slam eval MESH`) does not load it."""
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-
-import torch
+from typing import TYPE_CHECKING
 
 from slamcore.errors import ConfigError
+
+if TYPE_CHECKING:
+    import torch
 
 
 def resolve_device(name: str) -> torch.device:
     """`auto` picks the GPU when one is present; asking for an absent one is an error."""
+    import torch
+
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name.startswith("cuda") and not torch.cuda.is_available():
@@ -26,6 +32,8 @@ def resolve_device(name: str) -> torch.device:
 
 def make_generator(seed: int, device: torch.device | str = "cpu") -> torch.Generator:
     """The one seeded random source of a job."""
+    import torch
+
     gen = torch.Generator(device=device)
     gen.manual_seed(seed)
     return gen
@@ -33,9 +41,12 @@ def make_generator(seed: int, device: torch.device | str = "cpu") -> torch.Gener
 
 def device_name(device: torch.device) -> str:
     """Human-readable device name for reports."""
+    import platform
+
+    import torch
+
     if device.type == "cuda":
         return torch.cuda.get_device_name(device)
-    import platform
 
     return f"cpu ({platform.processor() or platform.machine()}, {torch.get_num_threads()} threads)"
 
@@ -64,3 +75,10 @@ def chunks(n: int, size: int) -> Iterator[slice]:
     """Slices covering range(n) in pieces of at most `size`."""
     for start in range(0, n, size):
         yield slice(start, min(start + size, n))
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)

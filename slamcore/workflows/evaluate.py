@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,10 +52,10 @@ from slamcore.formats.trajectory import Trajectory, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import cull_mesh, subsample_cameras
-from slamcore.utils.runtime import Timer
+from slamcore.utils.runtime import Timer, available_cores
+from slamcore.workflows.cull_ahead import CullAhead, CullJob, worth_culling_ahead
 from slamcore.workflows.evaluate_coslam import ICP_TEXT, VIEWS_FILE, coslam_mesh_eval
 from slamcore.workflows.progress import Phases, ProgressCallback, no_progress
-from slamcore.workflows.views import evaluate_views, has_views
 
 log = logging.getLogger(__name__)
 
@@ -149,9 +150,12 @@ def _cull(mesh: TriangleMesh, name: str, cameras: CullCameras | None, cfg: EvalC
           ) -> TriangleMesh:
     if cfg.cull == "none" or cameras is None:
         return mesh
-    culled = cull_mesh(mesh, cameras.poses, cameras.intrinsics, cfg.cull, cameras.depth_maps,
-                       cfg.cull_max_depth, cfg.cull_tolerance, cfg.cull_max_cameras,
-                       cfg.cull_max_edge)
+    return _check_culled(cull_mesh(mesh, cameras.poses, cameras.intrinsics, cfg.cull,
+                                   cameras.depth_maps, cfg.cull_max_depth, cfg.cull_tolerance,
+                                   cfg.cull_max_cameras, cfg.cull_max_edge), name, cfg)
+
+
+def _check_culled(culled: TriangleMesh, name: str, cfg: EvalConfig) -> TriangleMesh:
     if culled.is_empty:
         raise EvaluationError(f"mesh {name}: no face is inside the camera views after "
                               f"{cfg.cull} culling (wrong poses or frame?)")
@@ -172,16 +176,19 @@ NO_CAMERAS = ("no cameras, so no culling: completion and ratio count ground trut
 
 def _own_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
                    cameras: CullCameras | None, names: tuple[str, str], timer: Timer,
-                   phases: Phases | None = None
+                   phases: Phases | None = None, gt_ahead: CullAhead | None = None
                    ) -> tuple[ReconstructionResult, DepthResult | None, TriangleMesh,
                               TriangleMesh, int]:
     """The project's own protocol: (reconstruction, depth, aligned rec, culled GT, cameras).
-    `phases` hears of its three phases (culling, sampling, depth views) as they start."""
+    `phases` hears of its three phases (culling, sampling, depth views) as they start;
+    `gt_ahead`, when given, is culling `gt` already."""
     phases = phases or Phases(no_progress, 0)
     mode = cfg.cull if cameras is not None else "none"
     phases.start(f"culling the meshes ({mode})")
     with timer.section("culling"):
-        rec, gt = _cull(rec, names[0], cameras, cfg), _cull(gt, names[1], cameras, cfg)
+        rec = _cull(rec, names[0], cameras, cfg)
+        gt = (_check_culled(gt_ahead.result(), names[1], cfg) if gt_ahead is not None
+              and cameras is not None else _cull(gt, names[1], cameras, cfg))
     n_cams = 0 if cameras is None or mode == "none" else len(
         subsample_cameras(len(cameras.poses), cfg.cull_max_cameras))
     phases.start(f"accuracy and completion ({cfg.n_points} points a mesh)")
@@ -212,7 +219,8 @@ def _extraction(mesh_path: Path) -> str:
 
 
 def _mesh_part(parts: _Parts, mesh_path: Path, gt_mesh_path: Path, cfg: EvalConfig,
-               out_dir: Path, cameras: CullCameras | None, hints: list[str]) -> None:
+               out_dir: Path, cameras: CullCameras | None, hints: list[str],
+               gt_ahead: CullAhead | None) -> None:
     parts.phases.start("reading the meshes")
     rec, gt = _load_meshes(mesh_path, gt_mesh_path, cfg)
     names = (str(mesh_path), str(gt_mesh_path))
@@ -234,7 +242,7 @@ def _mesh_part(parts: _Parts, mesh_path: Path, gt_mesh_path: Path, cfg: EvalConf
                                 got.virtual_cameras, ICP_TEXT)
     else:
         recon, depth, rec, gt, n_cams = _own_mesh_eval(rec, gt, cfg, cameras, names, timer,  # type: ignore[assignment]
-                                                       parts.phases)
+                                                       parts.phases, gt_ahead)
         align = (f"ICP point-to-point on {cfg.n_points} samples, max correspondence "
                  f"{cfg.icp_threshold} m, identity start" if cfg.icp else "none")
         record = ProtocolRecord("own", _extraction(mesh_path), recon.cull, n_cams, n_traj, 0,
@@ -259,15 +267,16 @@ def evaluate_files(mesh_path: Path | None, gt_mesh_path: Path | None, traj_path:
                    metrics_path: Path | None = None, label: str = "",
                    hints: tuple[str, ...] = (), notes: tuple[str, ...] = (),
                    progress: ProgressCallback = no_progress,
-                   views: tuple[ViewResult, ...] = (), timer: Timer | None = None
-                   ) -> EvalReport:
+                   views: tuple[ViewResult, ...] = (), timer: Timer | None = None,
+                   gt_ahead: CullAhead | None = None) -> EvalReport:
     """Evaluate what is given (meshes and/or trajectories, timing log, view-synthesis
     scores); write metrics.json (or `metrics_path`) and the plots into `out_dir`. `hints`
     (e.g. the sequence's source format) pick Co-SLAM's view box under eval.view_box "auto";
     `notes` go into the report. `progress` gets one EVAL_STAGE event as each phase starts
     (trajectory; meshes: read, cull, sample, depth views, plots; the Co-SLAM protocol as one
     phase) and one at the end. `timer` (e.g. holding the view-synthesis phase already timed)
-    gets the phases timed here; metrics.json lists them (detail.eval_phases)."""
+    gets the phases timed here; metrics.json lists them (detail.eval_phases). `gt_ahead`:
+    a child process culling the ground-truth mesh with `cameras` already (own protocol)."""
     _check_config(cfg)
     if (mesh_path is None) != (gt_mesh_path is None):
         raise EvaluationError("a reconstructed mesh and a ground-truth mesh (--gt) go together")
@@ -286,7 +295,7 @@ def evaluate_files(mesh_path: Path | None, gt_mesh_path: Path | None, traj_path:
         _trajectory_part(parts, Path(traj_path), Path(gt_traj_path), cfg, out_dir)
     if mesh_path is not None and gt_mesh_path is not None:
         _mesh_part(parts, Path(mesh_path), Path(gt_mesh_path), cfg, out_dir, cameras,
-                   list(hints))
+                   list(hints), gt_ahead)
     if timing_path is not None and Path(timing_path).exists():
         parts.metrics = dataclasses.replace(parts.metrics, timing=read_timing(Path(timing_path)))
         loops_path = Path(timing_path).with_name("loops.json")  # the run folder's graph record
@@ -351,23 +360,44 @@ def evaluate_run(run_dir: Path, cfg: EvalConfig, metrics_path: Path | None = Non
         notes = (f"no mesh.ply in {run_dir}: run `slam mesh {run_dir}` first to evaluate the "
                  "reconstruction",)
         log.warning("%s", notes[0])
-    timer = Timer()
-    views: tuple[ViewResult, ...] = ()
-    if cfg.view_frames > 0 and has_views(run_dir):
-        with timer.section("views"):
-            views = evaluate_views(run_dir, cfg)
-    if (est is None or seq.gt_traj is None) and (mesh is None or seq.gt_mesh is None) \
-            and not views:
-        raise EvaluationError(f"run {run_dir}: its sequence has no ground truth for what the "
-                              "run produced (groundtruth.tum / gt_mesh.ply)")
     use_traj = est is not None and seq.gt_traj is not None
     use_mesh = mesh is not None and seq.gt_mesh is not None
-    return evaluate_files(
-        mesh if use_mesh else None, seq.gt_mesh if use_mesh else None,
-        est if use_traj else None, seq.gt_traj if use_traj else None, cfg, run_dir,
-        cameras=run_cameras(seq, est, cfg) if use_mesh else None,
-        timing_path=run_dir / "timing.json", metrics_path=metrics_path, label=run_dir.name,
-        hints=(seq.source,), notes=notes, progress=progress, views=views, timer=timer)
+    cameras = run_cameras(seq, est, cfg) if use_mesh else None
+    with _gt_culling_ahead(seq.gt_mesh if use_mesh else None, cameras, cfg) as gt_ahead:
+        timer = Timer()
+        views = _run_views(run_dir, cfg, timer)
+        if not use_traj and not use_mesh and not views:
+            raise EvaluationError(f"run {run_dir}: its sequence has no ground truth for what "
+                                  "the run produced (groundtruth.tum / gt_mesh.ply)")
+        return evaluate_files(
+            mesh if use_mesh else None, seq.gt_mesh if use_mesh else None,
+            est if use_traj else None, seq.gt_traj if use_traj else None, cfg, run_dir,
+            cameras=cameras, timing_path=run_dir / "timing.json", metrics_path=metrics_path,
+            label=run_dir.name, hints=(seq.source,), notes=notes, progress=progress,
+            views=views, timer=timer, gt_ahead=gt_ahead)
+
+
+def _run_views(run_dir: Path, cfg: EvalConfig, timer: Timer) -> tuple[ViewResult, ...]:
+    """The run's view-synthesis scores, when it asks for them and holds what they need."""
+    from slamcore.workflows.views import evaluate_views, has_views  # torch: only a run's views
+
+    if cfg.view_frames <= 0 or not has_views(run_dir):
+        return ()
+    with timer.section("views"):
+        return evaluate_views(run_dir, cfg)
+
+
+def _gt_culling_ahead(gt_path: Path | None, cameras: CullCameras | None, cfg: EvalConfig
+                      ) -> AbstractContextManager[CullAhead | None]:
+    """A child process culling the ground-truth mesh while this one goes on, where that pays
+    (slamcore.workflows.cull_ahead), else nothing."""
+    if (gt_path is None or cameras is None or cameras.depth_maps is not None
+            or cfg.protocol != "own"):
+        return nullcontext()
+    gt = check_mesh(read_ply(gt_path), str(gt_path))
+    if not worth_culling_ahead(gt, len(cameras.poses), cfg, available_cores()):
+        return nullcontext()
+    return CullAhead(CullJob(gt_path, np.asarray(cameras.poses), cameras.intrinsics, cfg))
 
 
 def compare_runs(run_dirs: list[Path], out: Path, cfg: EvalConfig) -> Comparison:

@@ -115,7 +115,8 @@ def depth_colours(depth: NDArray[np.float32], max_depth: float) -> NDArray[np.ui
     """Depth as a turbo colour map over [0, max_depth] metres, black where 0 (invalid).
     Shape: (H, W) -> (H, W, 3) RGB uint8."""
     scaled = np.clip(depth / max_depth * 255.0, 0, 255).astype(np.uint8)
-    rgb = cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_TURBO), cv2.COLOR_BGR2RGB)
+    rgb = np.asarray(cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_TURBO),
+                                  cv2.COLOR_BGR2RGB), dtype=np.uint8)
     rgb[depth <= 0] = 0
     return rgb
 

@@ -39,7 +39,7 @@ from slamcore.data.sequence import Sequence
 from slamcore.errors import ConfigError, RunFolderError
 from slamcore.eval.report import read_headline
 from slamcore.utils.atomic import atomic_write_text
-from slamcore.utils.runtime import resolve_device
+from slamcore.utils.runtime import available_cores, resolve_device
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
 from slamcore.workflows.sweep_exec import (
     RunOutcome,
@@ -53,7 +53,6 @@ from slamcore.workflows.sweep_plan import (
     SweepRun,
     SweepSpec,
     Variant,
-    available_cores,
     check_spec,
     config_differences,
     default_workers,

@@ -11,7 +11,6 @@ layers (each with the sweep's --color-hidden/--color-layers and --seeds) or an e
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -205,13 +204,6 @@ def check_spec(spec: SweepSpec) -> None:
     if spec.backend not in BACKENDS:
         raise ConfigError(f"--backend: unknown backend '{spec.backend}' "
                           f"(valid: {', '.join(BACKENDS)})")
-
-
-def available_cores() -> int:
-    """CPU cores this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
 
 
 def default_workers(cores: int, on_gpu: bool) -> int:

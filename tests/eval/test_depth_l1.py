@@ -69,7 +69,7 @@ def test_random_views_are_reproducible_and_see_a_shift() -> None:
 
 
 def test_block_centre_rays_are_the_mean_of_their_pixels_rays() -> None:
-    from slamcore.mesh.cull import camera_directions
+    from slamcore.geometry.intrinsics import camera_directions
 
     intr = view_intrinsics(12, 9.0)
     full = camera_directions(intr).reshape(12, 12, 3).astype(np.float64)

@@ -8,7 +8,15 @@ import pytest
 from slamcore.errors import ConfigError, DataError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import cull_mesh, project, render_depth, subdivide, visible_vertices
+from slamcore.mesh.cull import (
+    cull_mesh,
+    project,
+    ray_depth,
+    raycasting_scene,
+    render_depth,
+    subdivide,
+    visible_vertices,
+)
 
 INTR = Intrinsics(width=100, height=80, fx=100.0, fy=100.0, cx=49.5, cy=39.5)
 
@@ -183,3 +191,16 @@ def test_splitting_only_triangles_in_view_keeps_the_same_faces_in_the_same_order
     np.testing.assert_array_equal(got.vertices, want.vertices)
     np.testing.assert_array_equal(got.faces, want.faces)
     np.testing.assert_array_equal(got.colors, want.colors)
+
+
+def test_a_scene_is_built_once_per_mesh_and_never_shared_with_another() -> None:
+    mesh = plane(1.0, 0.0, n=3)
+    recoloured = TriangleMesh(vertices=mesh.vertices, faces=mesh.faces,
+                              colors=np.zeros(mesh.vertices.shape, np.uint8))
+    moved = TriangleMesh(vertices=mesh.vertices + [0.0, 0.0, 5.0], faces=mesh.faces)
+    scene = raycasting_scene(mesh)
+    assert raycasting_scene(recoloured) is scene  # the same arrays: the same surface
+    assert raycasting_scene(moved) is not scene
+    down = np.array([[0.0, 0.0, 10.0, 0.0, 0.0, -1.0]], np.float32)
+    assert ray_depth(raycasting_scene(moved), down)[0] == pytest.approx(5.0, abs=1e-5)
+    assert ray_depth(raycasting_scene(mesh), down)[0] == pytest.approx(10.0, abs=1e-5)

@@ -1,5 +1,6 @@
 """The checks made before the heavy modules load (slamcore/workflows/inputs.py): they load
-neither torch nor Open3D, and `slam run` / `slam map` refuse bad input with them alone."""
+neither torch nor Open3D, and `slam run` / `slam map` refuse bad input with them alone.
+Evaluating a mesh file never loads torch (its start-up is a third of `slam eval MESH`)."""
 
 from __future__ import annotations
 
@@ -55,6 +56,16 @@ def test_bad_input_is_refused_before_torch_loads(tmp_path: Path) -> None:
     results = [json.loads(line) for line in proc.stdout.splitlines()]
     assert results == [[1, False, False]] * len(cases), proc.stderr
     assert not any((tmp_path / f"r{i}").exists() for i in range(1, 5))
+
+
+def test_mesh_evaluation_never_loads_torch(tmp_path: Path) -> None:
+    gt = str(SAMPLE / "gt_mesh.ply")
+    cases = [["eval", gt, "--gt", gt, "--points", "2000", "--views", "5",
+              "-o", str(tmp_path / "eval" / "metrics.json")]]
+    proc = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(cases)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert json.loads(proc.stdout.splitlines()[-1]) == [0, False, True], proc.stderr
+    assert json.loads((tmp_path / "eval" / "metrics.json").read_text())["depth_l1_m"] < 1e-6
 
 
 def test_open_inputs_reads_the_first_frame_at_the_working_resolution() -> None:
