@@ -10,7 +10,7 @@ import torch
 
 from slamcore.config import preset
 from slamcore.slam.frames import FrameTensors
-from slamcore.slam.mapper import cosine_decay
+from slamcore.slam.mapper import cosine_decay, relative_change
 from slamcore.slam.system import SlamSystem
 from tests.slam.fitted import tiny_system
 
@@ -51,3 +51,27 @@ def test_cosine_decay_runs_from_one_to_the_end_factor() -> None:
     assert cosine_decay(50, 100, 0.05) == pytest.approx(0.525)
     values = [cosine_decay(i, 100, 0.05) for i in range(101)]
     assert all(a >= b for a, b in zip(values, values[1:]))
+
+
+def _bundle_adjusted(tiny_sequence: Path, tether: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Keyframe poses before and after 40 refinement iterations with free poses."""
+    cfg = preset("tiny")
+    cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(
+        cfg.mapping, pose_tether=tether, pose_lr_rot=1e-2, pose_lr_trans=1e-2,
+        pose_update_every=1))
+    system, seq = tiny_system(cfg, tiny_sequence)
+    for i in range(len(seq)):
+        system.process(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
+                       torch.from_numpy(seq.gt_poses[i]).float())
+    start = system.keyframes.poses.clone()
+    result = system.mapper.refine(system.keyframes, 40, optimise_poses=True)
+    return start.double(), result.keyframe_poses.double()
+
+
+def test_the_odometry_tether_holds_the_relative_poses_in_bundle_adjustment(
+        tiny_sequence: Path) -> None:
+    start, free = _bundle_adjusted(tiny_sequence, 0.0)
+    start_t, tethered = _bundle_adjusted(tiny_sequence, 1e4)
+    assert len(start) >= 3 and torch.equal(start, start_t)
+    assert float((free[:, :3, 3] - start[:, :3, 3]).norm(dim=1).max()) > 1e-3
+    assert float(relative_change(tethered, start)) < 0.1 * float(relative_change(free, start))
