@@ -22,6 +22,7 @@ import torch
 from slamcore.checkpoint import Manifest, RunFolder, check_compatible
 from slamcore.config import SlamConfig, to_dict, validate
 from slamcore.data.frame import Frame
+from slamcore.data.prefetch import FramePrefetcher
 from slamcore.data.sequence import Sequence, match_timestamps
 from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
@@ -406,32 +407,34 @@ def _frame_loop(job: SlamJob, seq: Sequence, system: SlamSystem, known: np.ndarr
                            saved=loop.saved, message="no frame left" if left == 0 else
                            (f"resuming at frame {loop.next_frame}" if loop.next_frame else "")))
     watch.start(seq)
-    while loop.next_frame < len(seq) and budget > 0:
-        if clock is not None and system.counters.processed > 0:  # the clock starts after
-            newest = clock.advance(loop.next_frame)
-            loop.dropped += newest - loop.next_frame
-            loop.next_frame = newest  # the first frame's initial mapping
-        report = _step(seq, system, known, loop, device)
-        budget -= 1
-        if report is not None and (_checkpoint_due(system, report) or
-                                   loop.next_frame == len(seq)):
-            written, loop.saved = _save(run, manifest, system, loop, finished=False), \
-                loop.next_frame
-        _emit(progress, job, seq, system, loop, report)
-        _observe(watch, loop, report, system, seq)
-        if job.should_stop is not None and job.should_stop():
-            break
+    with FramePrefetcher(seq) as frames:
+        while loop.next_frame < len(seq) and budget > 0:
+            if clock is not None and system.counters.processed > 0:  # the clock starts after
+                newest = clock.advance(loop.next_frame)
+                loop.dropped += newest - loop.next_frame
+                loop.next_frame = newest  # the first frame's initial mapping
+            report = _step(frames, system, known, loop, device)
+            budget -= 1
+            if report is not None and (_checkpoint_due(system, report) or
+                                       loop.next_frame == len(seq)):
+                written, loop.saved = _save(run, manifest, system, loop, finished=False), \
+                    loop.next_frame
+            _emit(progress, job, seq, system, loop, report)
+            _observe(watch, loop, report, system, seq)
+            if job.should_stop is not None and job.should_stop():
+                break
     if loop.saved < loop.next_frame:  # stopped early: keep every frame done
         written, loop.saved = _save(run, manifest, system, loop, finished=False), loop.next_frame
     return written
 
 
-def _step(seq: Sequence, system: SlamSystem, known: np.ndarray | None, loop: _Loop,
-          device: torch.device) -> FrameReport | None:
-    """Process the next frame; frames with no valid depth are skipped, not fatal."""
+def _step(frames: FramePrefetcher, system: SlamSystem, known: np.ndarray | None,
+          loop: _Loop, device: torch.device) -> FrameReport | None:
+    """Process the next frame (read ahead by `frames`: the wait for it counts in the frame's
+    time); frames with no valid depth are skipped, not fatal."""
     i = loop.next_frame
     start = time.perf_counter()
-    frame = seq.frame(i)
+    frame = frames.frame(i)
     loop.next_frame += 1
     loop.frame = frame
     if not (frame.depth > 0).any():
