@@ -292,6 +292,14 @@ def keep_faces(mesh: TriangleMesh, face_mask: NDArray[np.bool_]) -> TriangleMesh
 FaceFilter = Callable[[NDArray[np.float64], NDArray[np.int64]], NDArray[np.bool_]]
 
 
+def longest_edges_squared(vertices: NDArray[np.float64], faces: NDArray[np.int64]
+                          ) -> NDArray[np.float64]:
+    """Each face's longest edge, squared. Shape: vertices (V, 3), faces (F, 3) -> (F,)."""
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    return np.maximum(np.maximum(((b - a) ** 2).sum(1), ((c - b) ** 2).sum(1)),
+                      ((a - c) ** 2).sum(1))
+
+
 def subdivide(mesh: TriangleMesh, max_edge: float, keep: FaceFilter | None = None
               ) -> TriangleMesh:
     """Split every triangle with an edge longer than `max_edge` (metres) into four at its edge
@@ -310,9 +318,7 @@ def subdivide(mesh: TriangleMesh, max_edge: float, keep: FaceFilter | None = Non
     verts, todo, done = mesh.vertices, mesh.faces, []
     cols = None if mesh.colors is None else mesh.colors.astype(np.float64)
     while len(todo):
-        a, b, c = (verts[todo[:, k]] for k in range(3))
-        big = np.maximum(np.maximum(((b - a) ** 2).sum(1), ((c - b) ** 2).sum(1)),
-                         ((a - c) ** 2).sum(1)) > max_edge**2
+        big = longest_edges_squared(verts, todo) > max_edge**2
         if keep is not None and big.any():
             stay = np.ones(len(todo), dtype=bool)
             stay[np.flatnonzero(big)[~keep(verts, todo[big])]] = False

@@ -25,7 +25,7 @@ from slamcore.config import EvalConfig
 from slamcore.errors import EvaluationError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import cull_mesh, subsample_cameras
+from slamcore.mesh.cull import cull_mesh, longest_edges_squared, subsample_cameras
 
 #: Vertex tests (vertices after splitting x cameras) from which culling takes about a second
 #: on one core and a second process pays for its start (about 1 s, overlapped).
@@ -52,10 +52,8 @@ def split_faces_estimate(mesh: TriangleMesh, max_edge: float) -> float:
     (each split quarters a face: (longest edge / max_edge)^2 per face, at least 1)."""
     if max_edge <= 0:
         return float(len(mesh.faces))
-    a, b, c = (mesh.vertices[mesh.faces[:, k]] for k in range(3))
-    longest = np.sqrt(np.maximum(np.maximum(((b - a) ** 2).sum(1), ((c - b) ** 2).sum(1)),
-                                 ((a - c) ** 2).sum(1)))
-    return float(np.maximum(1.0, (longest / max_edge) ** 2).sum())
+    longest_sq = longest_edges_squared(mesh.vertices, mesh.faces)
+    return float(np.maximum(1.0, longest_sq / max_edge**2).sum())
 
 
 def worth_culling_ahead(mesh: TriangleMesh, n_cameras: int, cfg: EvalConfig, cores: int,
