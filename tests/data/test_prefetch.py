@@ -42,3 +42,26 @@ def test_an_unreadable_frame_fails_only_when_asked_for(tiny_sequence: Path,
         with pytest.raises(SlamError, match="000002.png"):
             frames.frame(2)
         _same(frames.frame(3), seq.frame(3))
+
+
+def test_the_wait_for_a_frame_counts_in_the_frame_rate(tiny_sequence: Path, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    import time
+
+    from slamcore.config import build_config
+    from slamcore.workflows.slam import SlamJob, run_job
+
+    slow = 0.3
+    read = Sequence.frame
+
+    def slow_frame(self: Sequence, i: int) -> object:
+        time.sleep(slow)  # a slow disk: reading ahead cannot hide all of it
+        return read(self, i)
+
+    monkeypatch.setattr(Sequence, "frame", slow_frame)
+    cfg = build_config("tiny", overrides=["system.threads=1", "mapping.final_iterations=0"])
+    summary = run_job(SlamJob(tiny_sequence, tmp_path / "run", cfg, "slam"))
+    # a frame is processed in well under `slow` here, so each one waits for its read; had the
+    # frame's clock started after the read, the duration would be a fraction of this
+    assert summary.frames >= 5
+    assert summary.duration_s >= 0.9 * slow * summary.frames
