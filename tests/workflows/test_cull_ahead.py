@@ -4,6 +4,7 @@ the same mesh as culling it here, errors raised here, and used only where it pay
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 from pathlib import Path
 
 import numpy as np
@@ -87,3 +88,17 @@ def test_an_evaluation_gives_the_same_metrics_either_way(tmp_path: Path) -> None
     assert got["here"]["protocol"]["culling"] == got["ahead"]["protocol"]["culling"] == "occlusion"
     for key in ("accuracy_m", "completion_m", "completion_ratio", "depth_l1_m"):
         assert got["ahead"][key] == got["here"][key]
+
+
+def _worth_here(out: mp.Queue[bool]) -> None:
+    out.put(worth_culling_ahead(read_ply(SAMPLE / "gt_mesh.ply"), 40, EvalConfig(), cores=2))
+
+
+def test_a_daemonic_process_never_starts_one() -> None:
+    ctx = mp.get_context("spawn")
+    out: mp.Queue[bool] = ctx.Queue()
+    child = ctx.Process(target=_worth_here, args=(out,), daemon=True)
+    child.start()
+    verdict = out.get(timeout=120)
+    child.join(timeout=60)
+    assert verdict is False  # the same mesh and cores give True outside a daemon (above)
