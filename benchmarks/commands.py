@@ -5,6 +5,7 @@ and the cost per frame of every preset (the README's preset table).
     python benchmarks/commands.py --presets        # also the preset table (slow: the
                                                    # Co-SLAM presets' first frames)
     python benchmarks/commands.py --skip demo      # leave a command out
+    python benchmarks/commands.py --repeat 5       # the evaluations 5 times: their median
     python benchmarks/commands.py --skip run --skip demo --skip help --presets --preset quick
 
 Commands, in order, in a fresh working folder (so `slam run`'s default run folder is new):
@@ -28,6 +29,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -87,7 +89,7 @@ class _Rows(list):  # type: ignore[type-arg]
         print_row(row)
 
 
-def commands(work: Path, skip: set[str]) -> list[Timed]:
+def commands(work: Path, skip: set[str], repeat: int = 1) -> list[Timed]:
     slam = str(BIN / "slam")
     rows = _Rows()
     print_header()
@@ -98,15 +100,17 @@ def commands(work: Path, skip: set[str]) -> list[Timed]:
         rows.append(_time("run", [slam, "run", "--decoder", "swish-selu-mish", "--hidden", "32"],
                           work))
         rows.append(_time("mesh", [slam, "mesh", str(run)], work))
-    if "eval-mesh" not in skip and (run / "mesh.ply").is_file():
-        out = work / "eval-mesh" / "metrics.json"
-        row = _time("eval-mesh", [slam, "eval", str(run / "mesh.ply"), "--gt",
-                                  str(SAMPLE / "gt_mesh.ply"), "-o", str(out)], work)
-        rows.append(Timed(row.name, row.command, row.seconds, row.rc, _metrics(out), row.cpu_s))
-    if "eval-run" not in skip and (run / "mesh.ply").is_file():
-        row = _time("eval-run", [slam, "eval", str(run)], work)
-        rows.append(Timed(row.name, row.command, row.seconds, row.rc,
-                          _metrics(run / "metrics.json"), row.cpu_s))
+    for _ in range(repeat):  # the evaluations again on the same run folder (their spread)
+        if "eval-mesh" not in skip and (run / "mesh.ply").is_file():
+            out = work / "eval-mesh" / "metrics.json"
+            row = _time("eval-mesh", [slam, "eval", str(run / "mesh.ply"), "--gt",
+                                      str(SAMPLE / "gt_mesh.ply"), "-o", str(out)], work)
+            rows.append(Timed(row.name, row.command, row.seconds, row.rc, _metrics(out),
+                              row.cpu_s))
+        if "eval-run" not in skip and (run / "mesh.ply").is_file():
+            row = _time("eval-run", [slam, "eval", str(run)], work)
+            rows.append(Timed(row.name, row.command, row.seconds, row.rc,
+                              _metrics(run / "metrics.json"), row.cpu_s))
     if "demo" not in skip:
         row = _time("demo", [str(ROOT / "scripts" / "demo"), "-o", str(work / "demo")], work)
         rows.append(Timed(row.name, row.command, row.seconds, row.rc,
@@ -191,6 +195,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip", action="append", default=[],
                     choices=["help", "run", "eval-mesh", "eval-run", "demo"])
+    ap.add_argument("--repeat", type=int, default=1, metavar="N",
+                    help="run the two evaluations N times each (then their median)")
     ap.add_argument("--presets", action="store_true", help="also the preset cost table")
     ap.add_argument("--preset", action="append", default=[],
                     help="with --presets: only this preset (repeatable)")
@@ -199,7 +205,14 @@ def main() -> None:
     work = args.work or Path(tempfile.mkdtemp(prefix="slam-commands-"))
     work.mkdir(parents=True, exist_ok=True)
     print(f"working folder {work}; {os.cpu_count()} cores; wall clock from a fresh process")
-    commands(work, set(args.skip))
+    rows = commands(work, set(args.skip), max(1, args.repeat))
+    if args.repeat > 1:
+        print()
+        for name in ("eval-mesh", "eval-run"):
+            times = sorted(r.seconds for r in rows if r.name == name)
+            if times:
+                print(f"{name}: median {statistics.median(times):.1f} s, "
+                      f"{times[0]:.1f}-{times[-1]:.1f} s over {len(times)} runs")
     if args.presets:
         print()
         print_presets(presets(work, args.preset))
