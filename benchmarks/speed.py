@@ -13,6 +13,8 @@ the ratios (b)/(c) and (b)/(a) of fps, and the device.
     python benchmarks/speed.py --sequence synthetic    # generator's warehouse with --noise
     python benchmarks/speed.py --frames 150            # the whole TUM sequence (slow: see below)
     python benchmarks/speed.py --skip coslam           # only (b) and (c)
+    python benchmarks/speed.py --sequence MESH.ply --trajectory traj.txt --size 320x181
+                                                       # a sequence rendered from a mesh
 
 The Co-SLAM budget is slow on a CPU (about 1 s per frame plus 1000 first-frame iterations
 for TUM on 2 cores), so `--frames` cuts the sequence for all three methods; the default (40)
@@ -86,10 +88,12 @@ class MethodResult:
 
 
 def prepare_sequence(source: str, out: Path, frames: int | None, size: str | None,
-                     noise: bool = True, scene: str = "warehouse", seed: int = 0) -> Path:
+                     noise: bool = True, scene: str = "warehouse", seed: int = 0,
+                     trajectory: Path | None = None) -> Path:
     """A prepared sequence in `out`: "synthetic" (the generator, rendered at `size`), "tum"
-    (../shared/data/tum_fr1_rpy_150), a folder of ../shared/data, or any dataset path; cut to
-    the first `frames` frames and resized to `size` (WxH). Reused when already there."""
+    (../shared/data/tum_fr1_rpy_150), a folder of ../shared/data, any dataset path, or a mesh
+    rendered along `trajectory`; cut to the first `frames` frames and resized to `size` (WxH).
+    Reused when already there."""
     if (out / "sequence.json").is_file():
         return out
     if source == "synthetic":
@@ -101,7 +105,8 @@ def prepare_sequence(source: str, out: Path, frames: int | None, size: str | Non
         path = DATA / "tum_fr1_rpy_150"
     elif not path.exists() and (DATA / source).is_dir():
         path = DATA / source
-    opts = PrepareOptions(frames=f"0:{frames}:1" if frames else None, resize=size, seed=seed)
+    opts = PrepareOptions(frames=f"0:{frames}:1" if frames else None, resize=size, seed=seed,
+                          trajectory=trajectory)
     return prepare(path, out, options=opts).sequence_dir
 
 
@@ -238,6 +243,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--size", default="320x240", help="working resolution WxH")
     ap.add_argument("--scene", default="warehouse", help="synthetic scene")
     ap.add_argument("--no-noise", action="store_true", help="synthetic without sensor noise")
+    ap.add_argument("--trajectory", type=Path, default=None,
+                    help="camera path when --sequence is a mesh (rendered, as `slam prepare "
+                         "MESH --trajectory FILE`)")
     ap.add_argument("--out", type=Path, default=None, help="folder for sequences and runs")
     ap.add_argument("--coslam-preset", default=None, help="(a)'s preset (default: from data)")
     ap.add_argument("--realtime-preset", default=None,
@@ -261,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path(tempfile.mkdtemp(prefix="slam-speed-"))
     tag = f"{Path(args.sequence).name}_{args.frames}_{args.size}"
     seq_dir = prepare_sequence(args.sequence, out / "sequences" / tag, args.frames, args.size,
-                               noise=not args.no_noise, scene=args.scene)
+                               noise=not args.no_noise, scene=args.scene,
+                               trajectory=args.trajectory)
     seq = Sequence(seq_dir)
     rt_preset = args.realtime_preset or suggest_realtime_preset(seq_dir)
     coslam_cfg = build_config(args.coslam_preset or dataset_preset(seq_dir),
