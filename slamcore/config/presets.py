@@ -111,8 +111,9 @@ def realtime() -> SlamConfig:
     """Live-rate budget on a CPU: 320x240 working resolution; tracking by Open3D RGB-D
     odometry against the previous frame (the front end), checked by one neural loss evaluation
     (the lost-frame test); the field maps with an 8-level 2^14 hash grid in short steps (3
-    iterations of 512 rays) without the smoothness patch; Replica-like weights; 300 refinement
-    iterations on the keyframes after the last frame, outside the live loop (measurements:
+    iterations of 512 rays) without the smoothness patch; Replica-like weights; each keyframe
+    keeps half its pixels as rays (Co-SLAM keeps 5 % of a full-size frame), and 1000
+    refinement iterations fit them after the last frame, outside the live loop (measurements:
     README "Why the presets are set so")."""
     base = synthetic()
     enc = dataclasses.replace(base.field.encoding, n_levels=8, log2_table_size=14)
@@ -125,34 +126,38 @@ def realtime() -> SlamConfig:
         tracking=dataclasses.replace(base.tracking, iterations=1, n_rays=256, border=10,
                                      lr_rot=2e-3, lr_trans=2e-3, frontend="open3d"),
         mapping=dataclasses.replace(base.mapping, first_iterations=60, iterations=3,
-                                    n_rays=512, min_current_rays=64, final_iterations=300),
+                                    n_rays=512, min_current_rays=64, keyframe_ray_fraction=0.5,
+                                    final_iterations=1000),
         realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
     )
 
 
 def realtime_tum() -> SlamConfig:
     """`realtime` for TUM RGB-D's Kinect frames: the front end is Open3D's hybrid (depth +
-    intensity) odometry with 40 iterations at the finest level, and the final refinement
-    bundle-adjusts the keyframes for 1000 iterations with 3x the pose learning rate
-    (measurements: README "Why the presets are set so" and "Drift")."""
+    intensity) odometry with 40 iterations at the finest level, each keyframe keeps a fifth
+    of its pixels as rays (half cost fr1/rpy's trajectory 0.1-0.2 cm), and the final
+    refinement (`realtime`'s 1000 iterations) bundle-adjusts the keyframes with 3x the pose
+    learning rate (measurements: README "Why the presets are set so" and "Drift")."""
     base = realtime()
     return dataclasses.replace(
         base, preset="realtime-tum",
         tracking=dataclasses.replace(base.tracking, frontend_method="hybrid",
                                      frontend_iterations=40),
         mapping=dataclasses.replace(base.mapping, pose_lr_rot=3e-3, pose_lr_trans=3e-3,
-                                    final_iterations=1000))
+                                    keyframe_ray_fraction=0.2))
 
 
 def quick() -> SlamConfig:
     """The default for the generator's sequences, so for the bundled `sample_data/` (issue
     17: a bare `slam run` in well under a minute on 2 cores): the `realtime` budget with
-    every frame processed (offline, at most 320x240) and its final refinement. The Co-SLAM
+    every frame processed (offline, at most 320x240) and a 300-iteration final refinement
+    (`realtime`'s 1000 take about as long again as the rest of the sample's run). The Co-SLAM
     budget and the long refinement are the `synthetic` preset (opt-in: the benchmarks use
     it). Measured in the README's preset table."""
     base = realtime()
     return dataclasses.replace(
         base, preset="quick",
+        mapping=dataclasses.replace(base.mapping, final_iterations=300),
         realtime=dataclasses.replace(base.realtime, offline=True))
 
 

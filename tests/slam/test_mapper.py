@@ -161,3 +161,23 @@ def test_the_odometry_tether_charges_a_pose_moved_against_its_neighbours() -> No
     angle = 0.01
     expected = 4 * (1 - np.cos(angle))  # |dR - I|_F^2
     assert float(relative_change(turned, start)) == pytest.approx(expected, rel=1e-6)
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.2])
+def test_a_keyframe_stores_its_share_of_distinct_pixels_with_their_depth(
+        tiny_sequence: Path, fraction: float) -> None:
+    cfg = preset("tiny")
+    cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(
+        cfg.mapping, keyframe_ray_fraction=fraction))
+    system, seq = tiny_system(cfg, tiny_sequence)
+    frame = FrameTensors.from_frame(seq.frame(0), torch.device("cpu"))
+    system.process(frame, torch.from_numpy(seq.gt_poses[0]).float())
+    rays = system.keyframes.all_rays()
+    h, w = frame.depth.shape
+    assert len(rays.depth) == int(fraction * h * w)
+    # rays are camera-frame directions with z = 1: their x, y name the pixel
+    intr = seq.intrinsics
+    u = torch.round(rays.dirs[:, 0] * intr.fx + intr.cx).long()
+    v = torch.round(rays.dirs[:, 1] * intr.fy + intr.cy).long()
+    assert len(torch.unique(v * w + u)) == len(u)
+    assert torch.equal(rays.depth, frame.depth[v, u])
