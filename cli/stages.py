@@ -238,7 +238,7 @@ def register(app: typer.Typer) -> None:
     @user_errors
     def demo_cmd(out_dir: Path = typer.Option(Path("slam-out/demo"), "-o", "--out",
                                               help="Run folder."),
-                 preset: str = typer.Option("realtime", "--preset", help="Config preset."),
+                 preset: str = typer.Option("quick", "--preset", help="Config preset."),
                  views: int = typer.Option(100, "--views", help="Depth-L1 virtual views "
                                            "(the full protocol, `slam eval RUN`, uses 1000)."),
                  device: str = DEVICE, sets: list[str] = SETS) -> None:
