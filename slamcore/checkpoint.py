@@ -82,6 +82,8 @@ class RunFolder:
 
     MANIFEST = "manifest.json"
     STATE = "state.pt"
+    #: The keyframes' stored rays, saved once each in chunks that state.pt lists.
+    RAY_CHUNKS = "keyframe_rays"
     #: The final refinement's part-way checkpoint (beside state.pt, which it continues;
     #: removed when the run finishes).
     REFINE = "refine.pt"

@@ -6,7 +6,7 @@ Convention: poses are c2w 4x4 tensors on the compute device.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from enum import Enum
@@ -235,12 +235,14 @@ class SlamSystem:
         """Timestamps and current c2w estimates of every processed frame. Shape: (N, 4, 4)."""
         return self.graph.timestamps, self.graph.poses(self.keyframes.poses).detach()
 
-    def state(self) -> dict[str, object]:
-        """Everything needed to resume exactly (tensors, plain numbers; weights_only-safe)."""
+    def state(self, keyframe_rays: bool = True) -> dict[str, object]:
+        """Everything needed to resume exactly (tensors, plain numbers; weights_only-safe);
+        without `keyframe_rays`, all but the keyframes' stored rays (`KeyframeStore.ray_chunk`
+        saves those apart, each once)."""
         return {
             "field": self.field.state_dict(),
             "map_optimizer": self.mapper.optimizer.state_dict(),
-            "keyframes": self.keyframes.state(),
+            "keyframes": self.keyframes.state(rays=keyframe_rays),
             "graph": self.graph.state(),
             "generator": self.generator.get_state(),
             "tracker_recent": list(self.tracker.recent),
@@ -255,11 +257,13 @@ class SlamSystem:
             **({"loops": self.loops.state()} if self.loops is not None else {}),
         }
 
-    def load_state(self, state: dict[str, object], device: torch.device) -> None:
-        """Restore from `state()` output."""
+    def load_state(self, state: dict[str, object], device: torch.device,
+                   ray_chunks: Sequence[dict[str, Tensor]] = ()) -> None:
+        """Restore from `state()` output (and the ray chunks saved beside it, if any)."""
         self.field.load_state_dict(state["field"])  # type: ignore[arg-type]
         self.mapper.optimizer.load_state_dict(state["map_optimizer"])  # type: ignore[arg-type]
-        self.keyframes = KeyframeStore.from_state(state["keyframes"], device)  # type: ignore[arg-type]
+        self.keyframes = KeyframeStore.from_state(state["keyframes"], device,  # type: ignore[arg-type]
+                                                  ray_chunks)
         self.graph = PoseGraph.from_state(state["graph"], device)  # type: ignore[arg-type]
         self.generator.set_state(state["generator"])  # type: ignore[arg-type]
         self.tracker.recent = list(state["tracker_recent"])  # type: ignore[call-overload]

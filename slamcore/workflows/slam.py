@@ -10,10 +10,12 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import shutil
 import time
 from collections.abc import Callable
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass, replace
+from dataclasses import field as dc_field
 from pathlib import Path
 
 import numpy as np
@@ -161,6 +163,8 @@ class _Loop:
     dropped: int = 0
     refine_s: float = 0.0
     saved: int = 0  # frames (next_frame) the run folder's checkpoint holds
+    ray_chunks: list[int] = dc_field(default_factory=list)  # first keyframe of each saved chunk
+    rays_saved: int = 0  # keyframes whose rays are in the run folder's chunks
     frame: Frame | None = None  # the frame processed last (for observers)
 
 
@@ -218,10 +222,11 @@ def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
     """Checkpoint: state first (authoritative cursor), then the user-facing files. A track
     job writes under track/ and leaves the map's progress cursor alone."""
     out = outputs_folder(run, system.mode)
-    state = {"system": system.state(), "next_frame": loop.next_frame,
+    written = _save_ray_chunk(out, system, loop)
+    state = {"system": system.state(keyframe_rays=False), "next_frame": loop.next_frame,
              "elapsed_s": loop.elapsed_s, "frames_timed": loop.frames_timed,
-             "dropped": loop.dropped}
-    written = [out.save_tensors(RunFolder.STATE, state)]
+             "dropped": loop.dropped, "ray_chunks": list(loop.ray_chunks)}
+    written.append(out.save_tensors(RunFolder.STATE, state))
     timestamps, poses = system.trajectory()
     if len(timestamps):
         traj = Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
@@ -231,6 +236,24 @@ def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
                                     frames_done=system.counters.processed, finished=finished)
         written.append(run.write_manifest(manifest))
     return written
+
+
+def _ray_chunk_name(first: int) -> str:
+    return f"{RunFolder.RAY_CHUNKS}/{first:06d}.pt"
+
+
+def _save_ray_chunk(out: RunFolder, system: SlamSystem, loop: _Loop) -> list[Path]:
+    """The rays of the keyframes added since the last checkpoint, as one file of their own
+    (stored rays never change): a checkpoint then writes only what is new, where rewriting
+    every ray each time grew with the sequence. Written before state.pt, which lists them."""
+    start = loop.rays_saved
+    if start >= len(system.keyframes):
+        return []
+    out.file(RunFolder.RAY_CHUNKS).mkdir(parents=True, exist_ok=True)
+    path = out.save_tensors(_ray_chunk_name(start), system.keyframes.ray_chunk(start))
+    loop.ray_chunks.append(start)
+    loop.rays_saved = len(system.keyframes)
+    return [path]
 
 
 def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
@@ -276,12 +299,16 @@ def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.dev
     if job.force:
         discard(run)  # a refinement saved part-way belongs to the run being redone
     if job.force or not run.file(RunFolder.STATE).is_file():
+        shutil.rmtree(run.file(RunFolder.RAY_CHUNKS), ignore_errors=True)  # no state lists them
         return _Loop()
     state = run.load_tensors(RunFolder.STATE, device)
-    system.load_state(state["system"], device)
+    chunks = list(state.get("ray_chunks", []))  # none: an older state.pt holds its rays
+    system.load_state(state["system"], device,
+                      [run.load_tensors(_ray_chunk_name(k), device) for k in chunks])
     log.info("resuming %s at frame %d", run.path, state["next_frame"])
     return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"],
-                 state.get("dropped", 0), saved=state["next_frame"])
+                 state.get("dropped", 0), saved=state["next_frame"], ray_chunks=chunks,
+                 rays_saved=len(system.keyframes))
 
 
 def _is_complete(manifest: Manifest, job: SlamJob) -> bool:

@@ -70,3 +70,24 @@ def test_keyframe_store_samples_and_round_trips(tmp_path) -> None:  # type: igno
     path = store.save_npz(tmp_path / "keyframes.npz")
     with np.load(path) as data:
         assert data["poses"].shape == (3, 4, 4) and len(data["depth"]) == 33
+
+
+def test_keyframe_store_growing_keeps_every_ray_in_order_and_saves_only_those() -> None:
+    store, added = KeyframeStore(), []
+    gen = torch.Generator().manual_seed(1)
+    for k in range(9):  # sizes that make the buffers grow several times, and once not
+        n = [5, 1, 40, 3, 3, 100, 7, 0, 64][k]
+        rays = (torch.randn(n, 3, generator=gen), torch.rand(n, 3, generator=gen),
+                torch.rand(n, generator=gen))
+        store.add(k, torch.eye(4), *rays)
+        added.append(rays)
+    got = store.all_rays()
+    for i, name in enumerate(("dirs", "rgb", "depth")):
+        assert torch.equal(getattr(got, name), torch.cat([r[i] for r in added]))
+    assert torch.equal(got.keyframe, torch.cat([torch.full((len(r[2]),), k)
+                                                for k, r in enumerate(added)]))
+    state = store.state()
+    # a saved view would carry the whole (larger) buffer into the checkpoint
+    assert state["dirs"].untyped_storage().nbytes() == 223 * 3 * 4
+    again = KeyframeStore.from_state(state, torch.device("cpu"))
+    assert torch.equal(again.all_rays().rgb, got.rgb) and again.frame_ids == list(range(9))

@@ -98,6 +98,33 @@ def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path)
     assert np.array_equal(a.poses, b.poses)
 
 
+def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_path: Path
+                                                     ) -> None:
+    import torch
+
+    cfg = _cfg(overrides=["system.threads=1"])
+    run = tmp_path / "run"
+    for stop in (3, 7):  # two jobs, several checkpoints each
+        run_job(SlamJob(tiny_sequence, run, cfg, "slam", stop_after=stop))
+    state = torch.load(run / "state.pt", weights_only=True)
+    assert "dirs" not in state["system"]["keyframes"]  # state.pt holds no ray
+    chunks = [torch.load(run / "keyframe_rays" / f"{k:06d}.pt", weights_only=True)
+              for k in state["ray_chunks"]]
+    assert sorted(p.name for p in (run / "keyframe_rays").iterdir()) == \
+        [f"{k:06d}.pt" for k in state["ray_chunks"]]
+    ids = torch.cat([c["keyframe"] for c in chunks])
+    # every keyframe's rays in exactly one chunk, in order, and each chunk starts where
+    # the one before ended
+    assert torch.equal(torch.unique(ids), torch.arange(len(state["system"]["keyframes"]
+                                                           ["frame_ids"])))
+    assert bool((ids[1:] >= ids[:-1]).all())
+    assert [int(c["keyframe"][0]) for c in chunks] == state["ray_chunks"]
+    assert len(chunks) > 1
+    run_job(SlamJob(tiny_sequence, run, cfg, "slam", force=True, stop_after=1))
+    # starting over leaves no chunk of the old run behind
+    assert [p.name for p in (run / "keyframe_rays").iterdir()] == ["000000.pt"]
+
+
 def test_final_refinement_is_timed_and_a_kill_during_it_resumes_identically(
         tiny_sequence: Path, tmp_path: Path) -> None:
     cfg = _cfg(overrides=["system.threads=1", "mapping.final_iterations=15"])
