@@ -306,9 +306,11 @@ def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.dev
     system.load_state(state["system"], device,
                       [run.load_tensors(_ray_chunk_name(k), device) for k in chunks])
     log.info("resuming %s at frame %d", run.path, state["next_frame"])
+    # an older state.pt carried its rays: the next checkpoint saves all of them as chunks
+    saved_rays = len(system.keyframes) if "ray_chunks" in state else 0
     return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"],
                  state.get("dropped", 0), saved=state["next_frame"], ray_chunks=chunks,
-                 rays_saved=len(system.keyframes))
+                 rays_saved=saved_rays)
 
 
 def _is_complete(manifest: Manifest, job: SlamJob) -> bool:

@@ -125,6 +125,31 @@ def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_pa
     assert [p.name for p in (run / "keyframe_rays").iterdir()] == ["000000.pt"]
 
 
+def test_a_state_saved_with_its_rays_resumes_and_keeps_them(tiny_sequence: Path,
+                                                              tmp_path: Path) -> None:
+    # state.pt as it was before the ray chunks: the rays inside, no chunk list
+    import torch
+
+    from slamcore.slam.keyframes import KeyframeStore
+
+    cfg = _cfg(overrides=["system.threads=1"])
+    run_job(SlamJob(tiny_sequence, tmp_path / "full", cfg, "slam"))
+    part = tmp_path / "part"
+    run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=4))
+    state = torch.load(part / "state.pt", weights_only=True)
+    chunks = [torch.load(part / "keyframe_rays" / f"{k:06d}.pt", weights_only=True)
+              for k in state.pop("ray_chunks")]
+    kf = state["system"]["keyframes"]
+    state["system"]["keyframes"] = KeyframeStore.from_state(
+        kf, torch.device("cpu"), chunks).state()
+    torch.save(state, part / "state.pt")
+    shutil.rmtree(part / "keyframe_rays")
+    run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=3))  # resumed, saved anew
+    assert run_job(SlamJob(tiny_sequence, part, cfg, "slam")).finished  # and again
+    assert np.array_equal(read_tum(part / "poses.tum").poses,
+                          read_tum(tmp_path / "full" / "poses.tum").poses)
+
+
 def test_final_refinement_is_timed_and_a_kill_during_it_resumes_identically(
         tiny_sequence: Path, tmp_path: Path) -> None:
     cfg = _cfg(overrides=["system.threads=1", "mapping.final_iterations=15"])
