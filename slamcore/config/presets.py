@@ -134,17 +134,18 @@ def realtime() -> SlamConfig:
 
 def realtime_tum() -> SlamConfig:
     """`realtime` for TUM RGB-D's Kinect frames: the front end is Open3D's hybrid (depth +
-    intensity) odometry with 40 iterations at the finest level, each keyframe keeps a fifth
-    of its pixels as rays (half cost fr1/rpy's trajectory 0.1-0.2 cm), and the final
-    refinement (`realtime`'s 1000 iterations) bundle-adjusts the keyframes with 3x the pose
-    learning rate (measurements: README "Why the presets are set so" and "Drift")."""
+    intensity) odometry with 40 iterations at the finest level, each keyframe keeps Co-SLAM's
+    5 % of its pixels as rays (more did not lower the TUM trajectories' error and widened
+    fr1/xyz's spread), and the final refinement (`realtime`'s 1000 iterations)
+    bundle-adjusts the keyframes with 3x the pose learning rate (measurements: README "Why
+    the presets are set so" and "Drift")."""
     base = realtime()
     return dataclasses.replace(
         base, preset="realtime-tum",
         tracking=dataclasses.replace(base.tracking, frontend_method="hybrid",
                                      frontend_iterations=40),
         mapping=dataclasses.replace(base.mapping, pose_lr_rot=3e-3, pose_lr_trans=3e-3,
-                                    keyframe_ray_fraction=0.2))
+                                    keyframe_ray_fraction=0.05))
 
 
 def quick() -> SlamConfig:
