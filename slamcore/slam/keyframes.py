@@ -7,7 +7,7 @@ Convention: directions are camera-frame with z = 1 (t = depth); poses are c2w 4x
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +27,7 @@ class KeyframeRays:
     keyframe: Tensor
 
 
-_FIELDS = ("dirs", "rgb", "depth", "keyframe")
+_FIELDS = tuple(f.name for f in fields(KeyframeRays))
 
 
 class KeyframeStore:

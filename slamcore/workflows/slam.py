@@ -249,7 +249,10 @@ def _save_ray_chunk(out: RunFolder, system: SlamSystem, loop: _Loop) -> list[Pat
     start = loop.rays_saved
     if start >= len(system.keyframes):
         return []
-    out.file(RunFolder.RAY_CHUNKS).mkdir(parents=True, exist_ok=True)
+    folder = out.file(RunFolder.RAY_CHUNKS)
+    if start == 0:  # a job's first chunk: no state lists an older one, wherever it came from
+        shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True, exist_ok=True)
     path = out.save_tensors(_ray_chunk_name(start), system.keyframes.ray_chunk(start))
     loop.ray_chunks.append(start)
     loop.rays_saved = len(system.keyframes)
@@ -299,7 +302,6 @@ def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.dev
     if job.force:
         discard(run)  # a refinement saved part-way belongs to the run being redone
     if job.force or not run.file(RunFolder.STATE).is_file():
-        shutil.rmtree(run.file(RunFolder.RAY_CHUNKS), ignore_errors=True)  # no state lists them
         return _Loop()
     state = run.load_tensors(RunFolder.STATE, device)
     chunks = list(state.get("ray_chunks", []))  # none: an older state.pt holds its rays

@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import torch
 
 from slamcore.config import build_config
 from slamcore.data.sequence import Sequence, format_timestamps
@@ -17,6 +18,7 @@ from slamcore.errors import ConfigError, DataError, RunFolderError
 from slamcore.eval.protocol import MeshOrigin, read_origin
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
+from slamcore.slam.keyframes import KeyframeStore
 from slamcore.workflows.inputs import suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.progress import ProgressEvent
@@ -100,8 +102,6 @@ def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path)
 
 def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_path: Path
                                                      ) -> None:
-    import torch
-
     cfg = _cfg(overrides=["system.threads=1"])
     run = tmp_path / "run"
     for stop in (3, 7):  # two jobs, several checkpoints each
@@ -128,10 +128,6 @@ def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_pa
 def test_a_state_saved_with_its_rays_resumes_and_keeps_them(tiny_sequence: Path,
                                                               tmp_path: Path) -> None:
     # state.pt as it was before the ray chunks: the rays inside, no chunk list
-    import torch
-
-    from slamcore.slam.keyframes import KeyframeStore
-
     cfg = _cfg(overrides=["system.threads=1"])
     run_job(SlamJob(tiny_sequence, tmp_path / "full", cfg, "slam"))
     part = tmp_path / "part"
