@@ -4,6 +4,8 @@ odometry on the same frames, in one process (so the fps ratios share the machine
     python benchmarks/levers.py --case xyz --base realtime
     python benchmarks/levers.py --case rpy --base realtime --lever odometry --lever loops
     python benchmarks/levers.py --case synthetic --frames 100 --base synthetic
+    python benchmarks/levers.py --sequence PREPARED_DIR --base realtime   (any prepared folder,
+        e.g. Replica office0 rendered along its real path by `slam prepare MESH --trajectory`)
 
 Levers (config overrides on the case's preset; `--base realtime` is `slam run --realtime
 --offline`, i.e. the realtime preset suited to the sequence):
@@ -21,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 from slamcore.config import build_config
+from slamcore.data.sequence import Sequence
 from slamcore.workflows.inputs import suggest_realtime_preset
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -45,7 +48,9 @@ COLUMNS = [("lever", 12), ("frames", 7), ("ATE cm", 9), ("fps", 8), ("lost", 6),
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--case", choices=list(CASES), required=True)
+    where = ap.add_mutually_exclusive_group(required=True)
+    where.add_argument("--case", choices=list(CASES))
+    where.add_argument("--sequence", type=Path, help="a prepared sequence folder instead")
     ap.add_argument("--base", default="case", help="case (its preset) | realtime | a preset")
     ap.add_argument("--lever", action="append", choices=list(LEVERS), default=[])
     ap.add_argument("--frames", type=int, default=None)
@@ -54,12 +59,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     speed = load_speed()
-    source, preset, _, default_frames = CASES[args.case]
-    frames = args.frames or default_frames
     out = args.out or Path(tempfile.mkdtemp(prefix="slam-levers-"))
-    size = args.size or ("640x480" if source == "synthetic" else None)
-    seq = speed.prepare_sequence(source, out / "sequences" / f"{args.case}_{frames}_{size}",
-                                 frames, size, noise=True)
+    if args.sequence is not None:
+        seq, preset, name = args.sequence, "replica", args.sequence.name
+        frames = len(Sequence(seq))
+    else:
+        source, preset, _, default_frames = CASES[args.case]
+        frames, name = args.frames or default_frames, args.case
+        size = args.size or ("640x480" if source == "synthetic" else None)
+        seq = speed.prepare_sequence(source, out / "sequences" / f"{name}_{frames}_{size}",
+                                     frames, size, noise=True)
     cfg_eval = speed.eval_config(0, "none")
     extra = speed.REALTIME if args.base == "realtime" else []
     base = {"case": preset, "realtime": suggest_realtime_preset(seq)}.get(args.base, args.base)
@@ -74,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{ate / ref:.2f}" if ate and ref else "-", f"{r.fps / peer.fps:.2f}"])
         print(speed.format_table(COLUMNS, cells[-1:]), flush=True)
     print()
-    print(f"case {args.case} ({frames} frames), base {base} {' '.join(extra)}")
+    print(f"case {name} ({frames} frames), base {base} {' '.join(extra)}")
     print(speed.format_table(COLUMNS, cells))
     print(f"outputs in {out}; the machine is shared: fps figures are pessimistic")
     return 0

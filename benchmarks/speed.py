@@ -4,8 +4,9 @@
   (b) `slam run --realtime --offline` (the `realtime` preset: as fast as it can, no drops),
   (c) Open3D's classical pipeline: frame-to-frame RGB-D odometry + TSDF (benchmarks/classical.py).
 
-Prints frames per second (wall clock, end to end including frame loading and the first
-frame's mapping; "fps>0" leaves the first frame out), ATE RMSE against ground truth, mesh
+Prints frames per second (the frame loop's own timing, timing.json's `fps`: frame loading
+and the first frame's mapping included; "fps>0" leaves the first frame out,
+`fps_after_first`), ATE RMSE against ground truth, mesh
 metrics when the sequence has a ground-truth mesh (accuracy, completion, ratio, depth L1),
 the ratios (b)/(c) and (b)/(a) of fps, and the device.
 
@@ -48,7 +49,6 @@ from slamcore.workflows.evaluate import (
 from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.prepare import PrepareOptions, prepare
-from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
 from slamcore.workflows.slam import SlamJob, run_job
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
@@ -132,30 +132,12 @@ def evaluate_outputs(seq_dir: Path, traj: Path, mesh: Path | None, cfg: EvalConf
 # ---------------------------------------------------------------- methods
 
 
-class _FrameClock:
-    """Wall time of each progress event (one per frame), for fps after the first frame."""
-
-    def __init__(self) -> None:
-        self.start = time.perf_counter()
-        self.stamps: list[float] = []
-
-    def __call__(self, ev: ProgressEvent) -> None:
-        if ev.stage != REFINE_STAGE:  # frames only: the final refinement is timed apart
-            self.stamps.append(time.perf_counter())
-
-    def fps_after_first(self) -> float:
-        if len(self.stamps) < 2:
-            return float("nan")
-        return (len(self.stamps) - 1) / (self.stamps[-1] - self.stamps[0])
-
-
 def run_neural(name: str, seq_dir: Path, cfg: SlamConfig, out_dir: Path, cfg_eval: EvalConfig,
                mesh: bool = True, mesh_voxel: float | None = None) -> MethodResult:
     """`slam run` (then `slam mesh` at `mesh_voxel` metres when the sequence has a GT mesh and
     `mesh`), evaluated."""
     run_dir = out_dir / name
-    clock = _FrameClock()
-    summary = run_job(SlamJob(seq_dir, run_dir, cfg, "slam"), clock)
+    summary = run_job(SlamJob(seq_dir, run_dir, cfg, "slam"))
     mesh_path = None
     notes = [f"final refinement {summary.refine_s:.1f} s"] if summary.refine_s > 0 else []
     if mesh and read_sequence_info(seq_dir).gt_mesh is not None:
@@ -164,7 +146,7 @@ def run_neural(name: str, seq_dir: Path, cfg: SlamConfig, out_dir: Path, cfg_eva
         notes.append(f"mesh {time.perf_counter() - t0:.1f} s")
     note = ", ".join(notes)
     metrics = evaluate_outputs(seq_dir, run_dir / "poses.tum", mesh_path, cfg_eval, run_dir)
-    return MethodResult(name, summary.frames, summary.fps, clock.fps_after_first(),
+    return MethodResult(name, summary.frames, summary.fps, summary.fps_after_first,
                         summary.duration_s, metrics, summary.lost, summary.dropped,
                         summary.device, note)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -91,6 +92,15 @@ def _interrupted(job: SlamJob, display: Display) -> None:
                   "the same command again to resume", highlight=False, soft_wrap=True)
 
 
+def _after_first(summary: SlamSummary) -> str:
+    """`; F after the first frame's S s`: the rate once the field exists (the first frame maps
+    it from scratch); empty with fewer than two frames."""
+    if math.isnan(summary.fps_after_first):
+        return ""
+    return (f"; {summary.fps_after_first:.2f} after the first frame's "
+            f"{summary.first_frame_s:.1f} s")
+
+
 def _report(summary: SlamSummary) -> None:
     run = literal(summary.run)
     if summary.already_complete:
@@ -113,8 +123,8 @@ def _report(summary: SlamSummary) -> None:
                  "again to resume)")
     dropped = f", dropped {summary.dropped}" if summary.dropped else ""
     out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
-              f"({summary.fps:.2f} fps on {literal(summary.device)}), lost {summary.lost}, "
-              f"skipped {summary.skipped}{dropped}", highlight=False)
+              f"({summary.fps:.2f} fps on {literal(summary.device)}{_after_first(summary)}), "
+              f"lost {summary.lost}, skipped {summary.skipped}{dropped}", highlight=False)
     before = summary.ate_before_refine_m
     if summary.refine_s > 0 and before is not None:
         out.print(f"ATE RMSE {before * 100:.2f} cm before the final refinement (after the "

@@ -77,6 +77,18 @@ def _manifest_from_json(data: Any, path: Path) -> Manifest:
         raise RunFolderError(f"{path}: malformed manifest ({exc})") from None
 
 
+def manifest_text(manifest: Manifest) -> str:
+    """manifest.json's text."""
+    return json.dumps(dataclasses.asdict(manifest), indent=2, sort_keys=True) + "\n"
+
+
+def tensor_bytes(obj: Any) -> bytes:
+    """`obj` as torch.save writes it (a snapshot: later changes to its tensors are not in it)."""
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
 class RunFolder:
     """A run folder on disk."""
 
@@ -124,14 +136,11 @@ class RunFolder:
         return _manifest_from_json(read_json_object(path, "run manifest", RunFolderError), path)
 
     def write_manifest(self, manifest: Manifest) -> Path:
-        text = json.dumps(dataclasses.asdict(manifest), indent=2, sort_keys=True)
-        return atomic_write_text(self.path / self.MANIFEST, text + "\n")
+        return atomic_write_text(self.path / self.MANIFEST, manifest_text(manifest))
 
     def save_tensors(self, name: str, obj: Any) -> Path:
         """torch.save to memory, then an atomic write (no torn file on a kill)."""
-        buf = io.BytesIO()
-        torch.save(obj, buf)
-        return atomic_write_bytes(self.path / name, buf.getvalue())
+        return atomic_write_bytes(self.path / name, tensor_bytes(obj))
 
     def load_tensors(self, name: str, device: torch.device | str = "cpu") -> Any:
         path = self.path / name
@@ -150,7 +159,8 @@ class RunFolder:
 #: Settings that may differ on resume: they do not change what the saved state means
 #: (dotted keys, or section prefixes ending in ".").
 SAFE_ON_RESUME: tuple[str, ...] = ("system.device", "system.threads", "system.checkpoint_every",
-                                   "system.refine_checkpoint_s", "mesh.", "eval.")
+                                   "system.refine_checkpoint_s", "system.background_writes",
+                                   "mesh.", "eval.")
 
 
 def _safe(key: str) -> bool:

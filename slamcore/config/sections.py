@@ -313,6 +313,9 @@ class SystemConfig:
     #: Seconds of final refinement between its part-way checkpoints (refine.pt); 0 = after
     #: every iteration.
     refine_checkpoint_s: float = setting(20.0, ge=0)
+    #: Checkpoints of the frame loop are serialised on the main thread and written (fsync,
+    #: rename) on a second one while the next frames run; false = written before going on.
+    background_writes: bool = True
 
 
 @dataclass(frozen=True)

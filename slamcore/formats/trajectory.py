@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from slamcore.errors import FormatError
 from slamcore.formats.text import read_text
-from slamcore.geometry.quaternion import is_rigid, pose_from_tq, pose_to_tq
+from slamcore.geometry.quaternion import pose_from_tq, pose_to_tq, rigid_mask
 from slamcore.utils.atomic import atomic_write_text
 
 
@@ -42,9 +42,9 @@ class Trajectory:
 
 
 def _check_rigid(poses: NDArray[np.float64], path: Path, lines: list[int]) -> None:
-    for pose, line in zip(poses, lines):
-        if not is_rigid(pose, tol=1e-3):
-            raise FormatError(f"{path}:{line}: pose is not a finite rigid transform")
+    bad = np.flatnonzero(~rigid_mask(poses, tol=1e-3))  # one pass: checkpoints call this
+    if len(bad):
+        raise FormatError(f"{path}:{lines[bad[0]]}: pose is not a finite rigid transform")
 
 
 def _numeric_rows(path: Path, width: int) -> tuple[NDArray[np.float64], list[int]]:
@@ -90,10 +90,15 @@ def format_tum(traj: Trajectory) -> str:
     return "\n".join(out) + "\n"
 
 
+def tum_text(path: Path, traj: Trajectory) -> str:
+    """The text `write_tum` writes to `path` (checked: every rotation is a rotation)."""
+    _check_rigid(traj.poses, Path(path), list(range(1, len(traj) + 1)))
+    return format_tum(traj)
+
+
 def write_tum(path: Path, traj: Trajectory) -> Path:
     """Write a TUM trajectory atomically."""
-    _check_rigid(traj.poses, Path(path), list(range(1, len(traj) + 1)))
-    return atomic_write_text(Path(path), format_tum(traj))
+    return atomic_write_text(Path(path), tum_text(path, traj))
 
 
 def read_kitti(path: Path) -> NDArray[np.float64]:

@@ -74,15 +74,25 @@ def pose_to_tq(pose: Array) -> tuple[Array, Array]:
     return pose[..., :3, 3].copy(), matrix_to_quat(pose[..., :3, :3])
 
 
+def rigid_mask(poses: Array, tol: float = 1e-4) -> NDArray[np.bool_]:
+    """Which of `poses` are finite with an orthonormal, right-handed rotation and a (0, 0, 0,
+    1) last row, within `tol`. Shape: (..., 4, 4) -> (...) bool."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.shape[-2:] != (4, 4):
+        return np.zeros(poses.shape[:-2] if poses.ndim >= 2 else (), dtype=bool)
+    finite: NDArray[np.bool_] = np.asarray(np.isfinite(poses).all(axis=(-2, -1)))
+    r = np.where(finite[..., None, None], poses, 0.0)[..., :3, :3]
+    gram = r @ np.swapaxes(r, -1, -2)
+    ortho = np.abs(gram - np.eye(3)).max(axis=(-2, -1)) < tol
+    bottom = (np.abs(np.where(finite[..., None], poses[..., 3, :], 0.0) - [0, 0, 0, 1])
+              <= tol).all(axis=-1)
+    return finite & ortho & bottom & (np.linalg.det(r) > 0)
+
+
 def is_rigid(pose: Array, tol: float = 1e-4) -> bool:
     """True when `pose` (4, 4) is finite with an orthonormal, right-handed rotation."""
     pose = np.asarray(pose, dtype=np.float64)
-    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-        return False
-    r = pose[:3, :3]
-    ortho = np.abs(r @ r.T - np.eye(3)).max() < tol
-    bottom = np.allclose(pose[3], [0, 0, 0, 1], atol=tol)
-    return bool(ortho and bottom and np.linalg.det(r) > 0)
+    return pose.shape == (4, 4) and bool(rigid_mask(pose, tol))
 
 
 def invert_pose(pose: Array) -> Array:

@@ -1,12 +1,14 @@
 """Atomic writes: write beside the target, fsync it, rename, fsync the folder, so no reader
-ever sees a torn file, even after a power cut."""
+ever sees a torn file, even after a power cut; `BackgroundWrites` does them on a thread."""
 
 from __future__ import annotations
 
 import os
 import shutil
 import tempfile
+from collections import deque
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -96,3 +98,41 @@ def atomic_directory(path: Path, overwrite: bool = True) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+class BackgroundWrites:
+    """`atomic_write_bytes` on one worker thread, in the order asked: the caller hands over
+    bytes it has already serialised (so what lands is what it held then) and goes on while
+    the file system writes, fsyncs and renames. A failed write is raised by the next `write`
+    or by `flush`; leaving the `with` block waits for every write (and raises a failure
+    unless another exception is already leaving)."""
+
+    def __init__(self) -> None:
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="slam-writes")
+        self._pending: deque[Future[Path]] = deque()
+
+    def write(self, path: Path, data: bytes) -> Path:
+        """Queue `data` for `path` (returned at once; on disk after the writes before it)."""
+        self._raise_failed(block=False)
+        self._pending.append(self._pool.submit(atomic_write_bytes, Path(path), data))
+        return Path(path)
+
+    def flush(self) -> None:
+        """Wait until every queued write is on disk; raise the first that failed."""
+        self._raise_failed(block=True)
+
+    def _raise_failed(self, block: bool) -> None:
+        while self._pending and (block or self._pending[0].done()):
+            self._pending.popleft().result()
+
+    def __enter__(self) -> BackgroundWrites:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, *_: object) -> None:
+        try:
+            if kind is None:
+                self.flush()
+            else:  # keep the exception that is leaving; the writes still finish first
+                wait(self._pending)
+        finally:
+            self._pool.shutdown(wait=True)

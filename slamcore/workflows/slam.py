@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from slamcore.checkpoint import Manifest, RunFolder, check_compatible
+from slamcore.checkpoint import Manifest, RunFolder, check_compatible, manifest_text, tensor_bytes
 from slamcore.config import SlamConfig, to_dict, validate
 from slamcore.data.frame import Frame
 from slamcore.data.prefetch import FramePrefetcher
@@ -30,9 +30,10 @@ from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
 from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
-from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
+from slamcore.formats.trajectory import Trajectory, read_tum, tum_text
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
+from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
 from slamcore.workflows.inputs import open_inputs
 from slamcore.workflows.observers import FrameEvent, FrameObserver, Observers
@@ -82,6 +83,9 @@ class SlamSummary:
     finished: bool
     written: tuple[Path, ...]
     refine_s: float = 0.0  # the final refinement's wall time (not in duration_s or fps)
+    first_frame_s: float = 0.0  # the first frame's seconds, its initial mapping included (in
+    #: duration_s too)
+    fps_after_first: float = math.nan  # the rate of the frames after it
     ate_before_refine_m: float | None = None  # ATE of the frame loop's poses (before refine_s)
     already_complete: bool = False  # the run folder was finished: nothing was done or written
     saved_frames: int = 0  # frames the run folder's checkpoint holds
@@ -160,6 +164,7 @@ class _Loop:
     next_frame: int = 0
     elapsed_s: float = 0.0
     frames_timed: int = 0
+    first_frame_s: float = 0.0  # the first timed frame's seconds (it maps the field from scratch)
     dropped: int = 0
     refine_s: float = 0.0
     saved: int = 0  # frames (next_frame) the run folder's checkpoint holds
@@ -217,24 +222,30 @@ def outputs_folder(run: RunFolder, mode: Mode) -> RunFolder:
     return RunFolder(run.path / TRACK_FOLDER) if mode == Mode.TRACK else run
 
 
+#: Writes bytes to a path atomically and returns the path (now, or queued: BackgroundWrites).
+WriteFile = Callable[[Path, bytes], Path]
+
+
 def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
-          finished: bool) -> list[Path]:
-    """Checkpoint: state first (authoritative cursor), then the user-facing files. A track
-    job writes under track/ and leaves the map's progress cursor alone."""
+          finished: bool, write: WriteFile = atomic_write_bytes) -> list[Path]:
+    """Checkpoint: the new ray chunk, the state (authoritative cursor), then the user-facing
+    files, each serialised here and handed to `write` in that order. A track job writes
+    under track/ and leaves the map's progress cursor alone."""
     out = outputs_folder(run, system.mode)
-    written = _save_ray_chunk(out, system, loop)
+    written = _save_ray_chunk(out, system, loop, write)
     state = {"system": system.state(keyframe_rays=False), "next_frame": loop.next_frame,
              "elapsed_s": loop.elapsed_s, "frames_timed": loop.frames_timed,
-             "dropped": loop.dropped, "ray_chunks": list(loop.ray_chunks)}
-    written.append(out.save_tensors(RunFolder.STATE, state))
+             "first_frame_s": loop.first_frame_s, "dropped": loop.dropped,
+             "ray_chunks": list(loop.ray_chunks)}
+    written.append(write(out.file(RunFolder.STATE), tensor_bytes(state)))
     timestamps, poses = system.trajectory()
     if len(timestamps):
         traj = Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
-        written.append(write_tum(out.poses_path, traj))
+        written.append(write(out.poses_path, tum_text(out.poses_path, traj).encode()))
     if system.mode != Mode.TRACK:
         manifest.progress = replace(manifest.progress, last_frame=loop.next_frame - 1,
                                     frames_done=system.counters.processed, finished=finished)
-        written.append(run.write_manifest(manifest))
+        written.append(write(run.file(RunFolder.MANIFEST), manifest_text(manifest).encode()))
     return written
 
 
@@ -242,7 +253,8 @@ def _ray_chunk_name(first: int) -> str:
     return f"{RunFolder.RAY_CHUNKS}/{first:06d}.pt"
 
 
-def _save_ray_chunk(out: RunFolder, system: SlamSystem, loop: _Loop) -> list[Path]:
+def _save_ray_chunk(out: RunFolder, system: SlamSystem, loop: _Loop,
+                    write: WriteFile) -> list[Path]:
     """The rays of the keyframes added since the last checkpoint, as one file of their own
     (stored rays never change): a checkpoint then writes only what is new, where rewriting
     every ray each time grew with the sequence. Written before state.pt, which lists them."""
@@ -253,7 +265,8 @@ def _save_ray_chunk(out: RunFolder, system: SlamSystem, loop: _Loop) -> list[Pat
     if start == 0:  # a job's first chunk: no state lists an older one, wherever it came from
         shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True, exist_ok=True)
-    path = out.save_tensors(_ray_chunk_name(start), system.keyframes.ray_chunk(start))
+    path = write(out.file(_ray_chunk_name(start)),
+                 tensor_bytes(system.keyframes.ray_chunk(start)))
     loop.ray_chunks.append(start)
     loop.rays_saved = len(system.keyframes)
     return [path]
@@ -271,10 +284,11 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
     loops = system.loop_summary()
     if loops is not None:
         written.append(out.write_json("loops.json", loops))
-    fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
     written.append(out.write_json("timing.json", {
         "device": device_name(device), "frames": loop.frames_timed,
-        "duration_s": loop.elapsed_s, "fps": fps, "lost_frames": system.counters.lost,
+        "duration_s": loop.elapsed_s, "fps": _fps(loop),
+        "first_frame_s": loop.first_frame_s, "fps_after_first": _fps_after_first(loop),
+        "lost_frames": system.counters.lost,
         "skipped_frames": system.counters.skipped, "dropped_frames": loop.dropped,
         "refine_iterations": system.refine_iterations,
         "refine_s": loop.refine_s,
@@ -311,8 +325,8 @@ def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.dev
     # an older state.pt carried its rays: the next checkpoint saves all of them as chunks
     saved_rays = len(system.keyframes) if "ray_chunks" in state else 0
     return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"],
-                 state.get("dropped", 0), saved=state["next_frame"], ray_chunks=chunks,
-                 rays_saved=saved_rays)
+                 state.get("first_frame_s", 0.0), state.get("dropped", 0),
+                 saved=state["next_frame"], ray_chunks=chunks, rays_saved=saved_rays)
 
 
 def _is_complete(manifest: Manifest, job: SlamJob) -> bool:
@@ -338,7 +352,9 @@ def _complete_summary(run: RunFolder, seq: Sequence) -> SlamSummary:
                        int(timing.get("skipped_frames", 0)), int(timing.get("dropped_frames", 0)),
                        float(timing.get("duration_s", 0.0)), float(timing.get("fps", math.nan)),
                        str(timing.get("device", "")), None if math.isnan(rmse) else rmse, True,
-                       (), float(timing.get("refine_s", 0.0)), already_complete=True,
+                       (), float(timing.get("refine_s", 0.0)),
+                       float(timing.get("first_frame_s", 0.0)),
+                       float(timing.get("fps_after_first", math.nan)), already_complete=True,
                        saved_frames=len(seq))
 
 
@@ -411,13 +427,13 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
         else:
             written = [*written, *refined.written]
     done = finished and refined.finished
-    fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
     ate = _ate(system, seq) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
-                       system.counters.skipped, loop.dropped, loop.elapsed_s, fps,
+                       system.counters.skipped, loop.dropped, loop.elapsed_s, _fps(loop),
                        device_name(device),
                        None if np.isnan(ate) else ate, done,
-                       tuple(dict.fromkeys(written)), loop.refine_s,
+                       tuple(dict.fromkeys(written)), loop.refine_s, loop.first_frame_s,
+                       _fps_after_first(loop),
                        ate_before_refine_m=None if np.isnan(ate_frames) else ate_frames,
                        saved_frames=loop.saved, refine_interrupted=not refined.finished,
                        refine_done=refined.done, refine_total=refined.total,
@@ -438,7 +454,8 @@ def _frame_loop(job: SlamJob, seq: Sequence, system: SlamSystem, known: np.ndarr
                            saved=loop.saved, message="no frame left" if left == 0 else
                            (f"resuming at frame {loop.next_frame}" if loop.next_frame else "")))
     watch.start(seq)
-    with FramePrefetcher(seq) as frames:
+    with FramePrefetcher(seq) as frames, BackgroundWrites() as writes:
+        write = writes.write if job.cfg.system.background_writes else atomic_write_bytes
         while loop.next_frame < len(seq) and budget > 0:
             if clock is not None and system.counters.processed > 0:  # the clock starts after
                 newest = clock.advance(loop.next_frame)
@@ -448,15 +465,16 @@ def _frame_loop(job: SlamJob, seq: Sequence, system: SlamSystem, known: np.ndarr
             budget -= 1
             if report is not None and (_checkpoint_due(system, report) or
                                        loop.next_frame == len(seq)):
-                written, loop.saved = _save(run, manifest, system, loop, finished=False), \
+                written, loop.saved = _save(run, manifest, system, loop, False, write), \
                     loop.next_frame
             _emit(progress, job, seq, system, loop, report)
             _observe(watch, loop, report, system, seq)
             if job.should_stop is not None and job.should_stop():
                 break
-    if loop.saved < loop.next_frame:  # stopped early: keep every frame done
-        written, loop.saved = _save(run, manifest, system, loop, finished=False), loop.next_frame
-    return written
+        if loop.saved < loop.next_frame:  # stopped early: keep every frame done
+            written, loop.saved = _save(run, manifest, system, loop, False, write), \
+                loop.next_frame
+    return written  # on disk: leaving BackgroundWrites waited for every write
 
 
 def _step(frames: FramePrefetcher, system: SlamSystem, known: np.ndarray | None,
@@ -480,9 +498,24 @@ def _step(frames: FramePrefetcher, system: SlamSystem, known: np.ndarray | None,
     report = system.process(FrameTensors.from_frame(frame, device), pose)
     if device.type != "cpu":
         torch.cuda.synchronize(device)
-    loop.elapsed_s += time.perf_counter() - start
+    seconds = time.perf_counter() - start
+    if loop.frames_timed == 0:
+        loop.first_frame_s = seconds
+    loop.elapsed_s += seconds
     loop.frames_timed += 1
     return report
+
+
+def _fps(loop: _Loop) -> float:
+    """Frames per second of the timed frames (NaN before any)."""
+    return loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
+
+
+def _fps_after_first(loop: _Loop) -> float:
+    """The rate of the frames after the first, whose initial mapping weighs on a short
+    sequence's `_fps` (NaN with fewer than two frames)."""
+    rest = loop.elapsed_s - loop.first_frame_s
+    return (loop.frames_timed - 1) / rest if loop.frames_timed > 1 and rest > 0 else float("nan")
 
 
 def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamSystem,
@@ -493,9 +526,8 @@ def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamS
     elif report is not None:
         loss = report.map_loss
     ate = _ate(system, seq) if report is not None and report.mapped else float("nan")
-    fps = loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
     progress(ProgressEvent(stage=Mode(job.mode).value, done=loop.next_frame, total=len(seq),
-                           loss=loss, fps=fps, ate_m=ate, lost=system.counters.lost,
+                           loss=loss, fps=_fps(loop), ate_m=ate, lost=system.counters.lost,
                            saved=loop.saved))
 
 

@@ -26,7 +26,8 @@ BASELINE = "relu"
 #: Config keys that may change between a sweep and its resume: threads (no change beyond
 #: thread-order rounding; see the sweep module's note on reproducibility) and how often a run
 #: saves its state (no change at all).
-RESUMABLE_KEYS = ("system.threads", "system.checkpoint_every", "system.refine_checkpoint_s")
+RESUMABLE_KEYS = ("system.threads", "system.checkpoint_every", "system.refine_checkpoint_s",
+                  "system.background_writes")
 
 
 #: The fields of a `--variants` item after the decoder name: `h64:l6:ch32:cl3:s3`.

@@ -17,6 +17,7 @@ from slamcore.geometry.quaternion import (
     pose_from_tq,
     pose_to_tq,
     quat_to_matrix,
+    rigid_mask,
 )
 from slamcore.geometry.rays import backproject, pixel_directions
 
@@ -53,6 +54,19 @@ def test_pose_tq_round_trip_and_inverse() -> None:
     assert not is_rigid(bad)
     bad[0, 0] = np.nan
     assert not is_rigid(bad)
+
+
+def test_rigid_mask_judges_each_pose_of_a_batch() -> None:
+    poses = pose_from_tq(np.zeros((6, 3)), _random_quats(6, 2))
+    poses[1, 0, 0] *= 1.01  # scaled axis
+    poses[2, :3, :3] *= -1  # a reflection: orthonormal, left-handed
+    poses[3, 1, 3] = np.inf
+    poses[4, 3, 0] = 0.5  # not a homogeneous last row
+    expected = [True, False, False, False, False, True]
+    assert rigid_mask(poses).tolist() == expected
+    assert [is_rigid(p) for p in poses] == expected
+    assert rigid_mask(poses.reshape(2, 3, 4, 4)).shape == (2, 3)
+    assert not is_rigid(np.eye(3))
 
 
 def test_so3_exp_log_inverse_and_small_angles() -> None:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from slamcore.checkpoint import tensor_bytes
 from slamcore.config import build_config
 from slamcore.data.sequence import Sequence, format_timestamps
 from slamcore.errors import ConfigError, DataError, RunFolderError
@@ -98,6 +99,45 @@ def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path)
     b = read_tum(part / "poses.tum")
     assert np.array_equal(a.timestamps, b.timestamps)
     assert np.array_equal(a.poses, b.poses)
+
+
+def test_timing_splits_off_the_first_frame_and_keeps_it_across_a_resume(
+        tiny_sequence: Path, tmp_path: Path) -> None:
+    cfg = _cfg(overrides=["system.threads=1"])
+    part = tmp_path / "part"
+    first = run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=4))
+    state = torch.load(part / "state.pt", weights_only=True)
+    assert 0 < state["first_frame_s"] == first.first_frame_s < first.duration_s
+    rest = run_job(SlamJob(tiny_sequence, part, cfg, "slam"))
+    timing = json.loads((part / "timing.json").read_text())
+    # the first frame is the one of the first session, however many sessions followed
+    assert timing["first_frame_s"] == rest.first_frame_s == first.first_frame_s
+    after = (timing["frames"] - 1) / (timing["duration_s"] - timing["first_frame_s"])
+    assert timing["fps_after_first"] == pytest.approx(after, rel=1e-12)
+    assert rest.fps_after_first == pytest.approx(after, rel=1e-12)
+    # the first frame maps the field from scratch (30 iterations of `tiny`): the frames
+    # after it run faster than the whole
+    assert timing["fps_after_first"] > timing["fps"] == pytest.approx(
+        timing["frames"] / timing["duration_s"], rel=1e-12)
+
+
+def test_checkpoints_written_in_the_background_hold_what_direct_writes_hold(
+        tiny_sequence: Path, tmp_path: Path) -> None:
+    def files(run: Path, background: bool) -> dict[str, bytes]:
+        flag = str(background).lower()
+        cfg = _cfg(overrides=["system.threads=1", f"system.background_writes={flag}"])
+        run_job(SlamJob(tiny_sequence, run, cfg, "slam", stop_after=8))  # a stop mid-run
+        state = torch.load(run / "state.pt", weights_only=True)
+        out = {p.relative_to(run).as_posix(): p.read_bytes()
+               for p in [run / "poses.tum", *sorted((run / "keyframe_rays").iterdir())]}
+        out["state"] = tensor_bytes({k: state[k] for k in ("system", "next_frame",
+                                                           "ray_chunks")})
+        return out
+
+    queued, direct = files(tmp_path / "queued", True), files(tmp_path / "direct", False)
+    assert queued.keys() == direct.keys() and len(queued) >= 3
+    for name in queued:
+        assert queued[name] == direct[name], name
 
 
 def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_path: Path
