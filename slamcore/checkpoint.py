@@ -99,6 +99,9 @@ class RunFolder:
     #: The final refinement's part-way checkpoint (beside state.pt, which it continues;
     #: removed when the run finishes).
     REFINE = "refine.pt"
+    #: The frame loop's poses, before the final refinement moved the keyframes (runs whose
+    #: refinement refines poses).
+    BEFORE_REFINEMENT = "poses_before_refinement.tum"
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)

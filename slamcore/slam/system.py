@@ -166,6 +166,11 @@ class SlamSystem:
         return self.mapper.refinement(self.keyframes, n, self._bundle_adjusts)
 
     @property
+    def refines_poses(self) -> bool:
+        """Whether the final refinement moves the keyframe poses (and so the frames')."""
+        return self.refine_iterations > 0 and self._bundle_adjusts
+
+    @property
     def _bundle_adjusts(self) -> bool:
         return self.mode == Mode.SLAM and self.cfg.mapping.bundle_adjust
 

@@ -30,7 +30,7 @@ from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
 from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
-from slamcore.formats.trajectory import Trajectory, read_tum, tum_text
+from slamcore.formats.trajectory import Trajectory, read_tum, tum_text, write_tum
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
@@ -238,15 +238,33 @@ def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
              "first_frame_s": loop.first_frame_s, "dropped": loop.dropped,
              "ray_chunks": list(loop.ray_chunks)}
     written.append(write(out.file(RunFolder.STATE), tensor_bytes(state)))
-    timestamps, poses = system.trajectory()
-    if len(timestamps):
-        traj = Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
+    traj = _trajectory(system)
+    if traj is not None:
         written.append(write(out.poses_path, tum_text(out.poses_path, traj).encode()))
     if system.mode != Mode.TRACK:
         manifest.progress = replace(manifest.progress, last_frame=loop.next_frame - 1,
                                     frames_done=system.counters.processed, finished=finished)
         written.append(write(run.file(RunFolder.MANIFEST), manifest_text(manifest).encode()))
     return written
+
+
+def _trajectory(system: SlamSystem) -> Trajectory | None:
+    """Every processed frame's current pose (None before the first)."""
+    timestamps, poses = system.trajectory()
+    if not len(timestamps):
+        return None
+    return Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
+
+
+def _save_poses_before_refinement(out: RunFolder, system: SlamSystem) -> list[Path]:
+    """The frame loop's poses, kept beside poses.tum when the final refinement is about to
+    move the keyframes (so the ATE before it can be checked with evo); removed otherwise."""
+    path = out.file(RunFolder.BEFORE_REFINEMENT)
+    traj = _trajectory(system)
+    if not system.refines_poses or traj is None:
+        path.unlink(missing_ok=True)
+        return []
+    return [write_tum(path, traj)]
 
 
 def _ray_chunk_name(first: int) -> str:
@@ -418,12 +436,14 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     written = _frame_loop(job, seq, system, known, loop, run, manifest, device, progress, watch)
     ate_frames = _ate(system, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
+    before: list[Path] = []
     if finished:
         if not manifest.progress.finished or job.force:
+            before = _save_poses_before_refinement(outputs_folder(run, Mode(job.mode)), system)
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
-            written = _finish(run, manifest, system, loop, device, Mode(job.mode))
+            written = [*before, *_finish(run, manifest, system, loop, device, Mode(job.mode))]
         else:
             written = [*written, *refined.written]
     done = finished and refined.finished

@@ -212,6 +212,28 @@ def test_final_refinement_is_timed_and_a_kill_during_it_resumes_identically(
     np.testing.assert_array_equal(read_tum(part / "poses.tum").poses, refined)
 
 
+def test_the_poses_before_the_refinement_are_kept_beside_the_refined_ones(
+        tiny_sequence: Path, tmp_path: Path) -> None:
+    cfg = _cfg(overrides=["system.threads=1", "mapping.final_iterations=15"])
+    run = tmp_path / "run"
+    refined = run_job(SlamJob(tiny_sequence, run, cfg, "slam"))
+    plain = run_job(SlamJob(tiny_sequence, tmp_path / "plain",
+                            _cfg(overrides=["system.threads=1"]), "slam"))
+    before = read_tum(run / "poses_before_refinement.tum")
+    # the frame loop is the same with or without a refinement after it: its poses are those
+    np.testing.assert_array_equal(before.poses, read_tum(plain.run / "poses.tum").poses)
+    assert not np.array_equal(before.poses, read_tum(run / "poses.tum").poses)
+    seq = Sequence(tiny_sequence)
+    assert seq.gt_poses is not None
+    rmse = ate(Trajectory(seq.timestamps, seq.gt_poses), before).rmse
+    assert refined.ate_before_refine_m == pytest.approx(rmse, rel=1e-6)  # 9 decimals on disk
+    assert not (plain.run / "poses_before_refinement.tum").exists()  # nothing refined
+    # run again without a refinement: the old file would describe another run
+    run_job(SlamJob(tiny_sequence, run, _cfg(overrides=["system.threads=1"]), "slam",
+                    force=True, allow_changes=True))
+    assert not (run / "poses_before_refinement.tum").exists()
+
+
 def test_resume_with_the_open3d_front_end_is_bit_identical(tiny_sequence: Path,
                                                           tmp_path: Path) -> None:
     # `realtime` (the demo's preset) tracks from the Open3D front end's reference frame,
