@@ -1,7 +1,7 @@
 """What the frame loop's checkpoints cost the frames: the main thread's time in each
-checkpoint (slamcore.workflows.slam._save, timed from outside) with `system.background_writes`
-off and on, alternated in pairs, and how many frames a live run (frames arriving at their
-timestamps) processes with each.
+checkpoint (`save_checkpoint` as slamcore.workflows.slam calls it, timed from outside) with
+`system.background_writes` off and on, alternated in pairs, and how many frames a live run
+(frames arriving at their timestamps) processes with each.
 
     python benchmarks/checkpoint_cost.py [SEQUENCE] [--pairs 2] [--preset realtime-tum]
                                          [--live] [--out DIR]
@@ -31,8 +31,8 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
 def timed_saves(seconds: list[float]) -> Callable[..., Any]:
-    """`_save`, recording the main thread's seconds in each call."""
-    inner = slam_workflow._save
+    """`save_checkpoint`, recording the main thread's seconds in each call."""
+    inner = slam_workflow.save_checkpoint
 
     def save(*args: Any, **kwargs: Any) -> Any:
         start = time.perf_counter()
@@ -51,12 +51,12 @@ def one_run(seq: Path, out: Path, preset: str, background: bool, live: bool
         f"realtime.offline={str(not live).lower()}",
         f"system.background_writes={str(background).lower()}"])
     seconds: list[float] = []
-    original = slam_workflow._save
-    slam_workflow._save = timed_saves(seconds)  # type: ignore[assignment]
+    original = slam_workflow.save_checkpoint
+    slam_workflow.save_checkpoint = timed_saves(seconds)  # type: ignore[assignment]
     try:
         summary = run_job(SlamJob(seq, out, cfg, "slam", force=True))
     finally:
-        slam_workflow._save = original  # type: ignore[assignment]
+        slam_workflow.save_checkpoint = original  # type: ignore[assignment]
     return summary, seconds
 
 

@@ -10,32 +10,38 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import shutil
 import time
 from collections.abc import Callable
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass, replace
-from dataclasses import field as dc_field
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from slamcore.checkpoint import Manifest, RunFolder, check_compatible, manifest_text, tensor_bytes
+from slamcore.checkpoint import Manifest, RunFolder, check_compatible
 from slamcore.config import SlamConfig, to_dict, validate
-from slamcore.data.frame import Frame
 from slamcore.data.prefetch import FramePrefetcher
 from slamcore.data.sequence import Sequence, match_timestamps
 from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
 from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
-from slamcore.formats.trajectory import Trajectory, read_tum, tum_text, write_tum
+from slamcore.formats.trajectory import Trajectory, read_tum
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
 from slamcore.workflows.inputs import open_inputs
+from slamcore.workflows.loop_state import (
+    LoopState,
+    fps_after_first,
+    loop_fps,
+    outputs_folder,
+    restore_loop,
+    save_checkpoint,
+    save_poses_before_refinement,
+)
 from slamcore.workflows.observers import FrameEvent, FrameObserver, Observers
 from slamcore.workflows.progress import (
     FIRST_FRAME_STAGE,
@@ -126,11 +132,6 @@ def check_cameras_in_bounds(seq: Sequence, poses: np.ndarray | None) -> None:
                     int(outside.sum()), int(np.argmax(outside)))
 
 
-#: `slam track` writes into this sub-folder of the run: the map (field, keyframes, poses,
-#: state) stays as `slam map` left it, so `slam mesh RUN` still meshes the map.
-TRACK_FOLDER = "track"
-
-
 def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
               field: SceneField) -> tuple[RunFolder, Manifest]:
     run = RunFolder(job.run)
@@ -155,22 +156,6 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
                         architecture=dataclasses.asdict(field.describe()))
     run.write_manifest(manifest)
     return run, manifest
-
-
-@dataclass
-class _Loop:
-    """Mutable bookkeeping of one job's frame loop."""
-
-    next_frame: int = 0
-    elapsed_s: float = 0.0
-    frames_timed: int = 0
-    first_frame_s: float = 0.0  # the first timed frame's seconds (it maps the field from scratch)
-    dropped: int = 0
-    refine_s: float = 0.0
-    saved: int = 0  # frames (next_frame) the run folder's checkpoint holds
-    ray_chunks: list[int] = dc_field(default_factory=list)  # first keyframe of each saved chunk
-    rays_saved: int = 0  # keyframes whose rays are in the run folder's chunks
-    frame: Frame | None = None  # the frame processed last (for observers)
 
 
 class LiveClock:
@@ -217,80 +202,7 @@ def _checkpoint_due(system: SlamSystem, report: FrameReport) -> bool:
     return step % system.cfg.system.checkpoint_every == 0
 
 
-def outputs_folder(run: RunFolder, mode: Mode) -> RunFolder:
-    """Where a job writes its state, poses and timing: the run folder, or its track/."""
-    return RunFolder(run.path / TRACK_FOLDER) if mode == Mode.TRACK else run
-
-
-#: Writes bytes to a path atomically and returns the path (now, or queued: BackgroundWrites).
-WriteFile = Callable[[Path, bytes], Path]
-
-
-def _save(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
-          finished: bool, write: WriteFile = atomic_write_bytes) -> list[Path]:
-    """Checkpoint: the new ray chunk, the state (authoritative cursor), then the user-facing
-    files, each serialised here and handed to `write` in that order. A track job writes
-    under track/ and leaves the map's progress cursor alone."""
-    out = outputs_folder(run, system.mode)
-    written = _save_ray_chunk(out, system, loop, write)
-    state = {"system": system.state(keyframe_rays=False), "next_frame": loop.next_frame,
-             "elapsed_s": loop.elapsed_s, "frames_timed": loop.frames_timed,
-             "first_frame_s": loop.first_frame_s, "dropped": loop.dropped,
-             "ray_chunks": list(loop.ray_chunks)}
-    written.append(write(out.file(RunFolder.STATE), tensor_bytes(state)))
-    traj = _trajectory(system)
-    if traj is not None:
-        written.append(write(out.poses_path, tum_text(out.poses_path, traj).encode()))
-    if system.mode != Mode.TRACK:
-        manifest.progress = replace(manifest.progress, last_frame=loop.next_frame - 1,
-                                    frames_done=system.counters.processed, finished=finished)
-        written.append(write(run.file(RunFolder.MANIFEST), manifest_text(manifest).encode()))
-    return written
-
-
-def _trajectory(system: SlamSystem) -> Trajectory | None:
-    """Every processed frame's current pose (None before the first)."""
-    timestamps, poses = system.trajectory()
-    if not len(timestamps):
-        return None
-    return Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
-
-
-def _save_poses_before_refinement(out: RunFolder, system: SlamSystem) -> list[Path]:
-    """The frame loop's poses, kept beside poses.tum when the final refinement is about to
-    move the keyframes (so the ATE before it can be checked with evo); removed otherwise."""
-    path = out.file(RunFolder.BEFORE_REFINEMENT)
-    traj = _trajectory(system)
-    if not system.refines_poses or traj is None:
-        path.unlink(missing_ok=True)
-        return []
-    return [write_tum(path, traj)]
-
-
-def _ray_chunk_name(first: int) -> str:
-    return f"{RunFolder.RAY_CHUNKS}/{first:06d}.pt"
-
-
-def _save_ray_chunk(out: RunFolder, system: SlamSystem, loop: _Loop,
-                    write: WriteFile) -> list[Path]:
-    """The rays of the keyframes added since the last checkpoint, as one file of their own
-    (stored rays never change): a checkpoint then writes only what is new, where rewriting
-    every ray each time grew with the sequence. Written before state.pt, which lists them."""
-    start = loop.rays_saved
-    if start >= len(system.keyframes):
-        return []
-    folder = out.file(RunFolder.RAY_CHUNKS)
-    if start == 0:  # a job's first chunk: no state lists an older one, wherever it came from
-        shutil.rmtree(folder, ignore_errors=True)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = write(out.file(_ray_chunk_name(start)),
-                 tensor_bytes(system.keyframes.ray_chunk(start)))
-    loop.ray_chunks.append(start)
-    loop.rays_saved = len(system.keyframes)
-    return [path]
-
-
-def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
+def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: LoopState,
             device: torch.device, mode: Mode) -> list[Path]:
     out = outputs_folder(run, mode)
     written: list[Path] = []
@@ -304,8 +216,8 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
         written.append(out.write_json("loops.json", loops))
     written.append(out.write_json("timing.json", {
         "device": device_name(device), "frames": loop.frames_timed,
-        "duration_s": loop.elapsed_s, "fps": _fps(loop),
-        "first_frame_s": loop.first_frame_s, "fps_after_first": _fps_after_first(loop),
+        "duration_s": loop.elapsed_s, "fps": loop_fps(loop),
+        "first_frame_s": loop.first_frame_s, "fps_after_first": fps_after_first(loop),
         "lost_frames": system.counters.lost,
         "skipped_frames": system.counters.skipped, "dropped_frames": loop.dropped,
         "refine_iterations": system.refine_iterations,
@@ -314,7 +226,7 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
     stage = STAGE_OF_MODE[mode]
     if stage not in manifest.progress.stages_done:
         manifest.progress.stages_done.append(stage)
-    saved = _save(run, manifest, system, loop, finished=True)
+    saved = save_checkpoint(run, manifest, system, loop, finished=True)
     if mode == Mode.TRACK:
         saved.append(run.write_manifest(manifest))
     discard(out)  # state.pt now holds the refined result
@@ -323,28 +235,6 @@ def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: _Loop,
 
 #: The manifest's `stages_done` entry of each mode.
 STAGE_OF_MODE = {Mode.SLAM: "run", Mode.MAP: "map", Mode.TRACK: "track"}
-
-
-def _restore(run: RunFolder, job: SlamJob, system: SlamSystem, device: torch.device) -> _Loop:
-    """Resume from state.pt (run/map), or load the mapped field (track); `force` starts
-    over from the first frame."""
-    if job.mode == Mode.TRACK:
-        system.field.load_state_dict(run.load_tensors("field.pt", device))
-        return _Loop()
-    if job.force:
-        discard(run)  # a refinement saved part-way belongs to the run being redone
-    if job.force or not run.file(RunFolder.STATE).is_file():
-        return _Loop()
-    state = run.load_tensors(RunFolder.STATE, device)
-    chunks = list(state.get("ray_chunks", []))  # none: an older state.pt holds its rays
-    system.load_state(state["system"], device,
-                      [run.load_tensors(_ray_chunk_name(k), device) for k in chunks])
-    log.info("resuming %s at frame %d", run.path, state["next_frame"])
-    # an older state.pt carried its rays: the next checkpoint saves all of them as chunks
-    saved_rays = len(system.keyframes) if "ray_chunks" in state else 0
-    return _Loop(state["next_frame"], state["elapsed_s"], state["frames_timed"],
-                 state.get("first_frame_s", 0.0), state.get("dropped", 0),
-                 saved=state["next_frame"], ray_chunks=chunks, rays_saved=saved_rays)
 
 
 def _is_complete(manifest: Manifest, job: SlamJob) -> bool:
@@ -398,7 +288,7 @@ def run_job(job: SlamJob, progress: ProgressCallback = no_progress,
         torch.set_num_threads(threads)
 
 
-def _observe(watch: Observers, loop: _Loop, report: FrameReport | None, system: SlamSystem,
+def _observe(watch: Observers, loop: LoopState, report: FrameReport | None, system: SlamSystem,
              seq: Sequence) -> None:
     """Tell the observers of a processed frame; their time counts in the frame rate."""
     if not watch or report is None or loop.frame is None:
@@ -428,7 +318,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     system.on_first_step = lambda done, total: progress(
         ProgressEvent(stage=FIRST_FRAME_STAGE, done=done, total=total,
                       message="first frame: mapping iterations"))
-    loop = _restore(run, job, system, device)
+    loop = restore_loop(run, Mode(job.mode), job.force, system, device)
     known = _known_poses(job, seq)
     check_cameras_in_bounds(seq, known)
     if job.mode == Mode.MAP and known is None:
@@ -439,7 +329,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     before: list[Path] = []
     if finished:
         if not manifest.progress.finished or job.force:
-            before = _save_poses_before_refinement(outputs_folder(run, Mode(job.mode)), system)
+            before = save_poses_before_refinement(outputs_folder(run, Mode(job.mode)), system)
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
@@ -449,11 +339,11 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     done = finished and refined.finished
     ate = _ate(system, seq) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
-                       system.counters.skipped, loop.dropped, loop.elapsed_s, _fps(loop),
+                       system.counters.skipped, loop.dropped, loop.elapsed_s, loop_fps(loop),
                        device_name(device),
                        None if np.isnan(ate) else ate, done,
                        tuple(dict.fromkeys(written)), loop.refine_s, loop.first_frame_s,
-                       _fps_after_first(loop),
+                       fps_after_first(loop),
                        ate_before_refine_m=None if np.isnan(ate_frames) else ate_frames,
                        saved_frames=loop.saved, refine_interrupted=not refined.finished,
                        refine_done=refined.done, refine_total=refined.total,
@@ -461,7 +351,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
 
 
 def _frame_loop(job: SlamJob, seq: Sequence, system: SlamSystem, known: np.ndarray | None,
-                loop: _Loop, run: RunFolder, manifest: Manifest, device: torch.device,
+                loop: LoopState, run: RunFolder, manifest: Manifest, device: torch.device,
                 progress: ProgressCallback, watch: Observers) -> list[Path]:
     """The frames still to do (all, or `stop_after`, or until `should_stop`); checkpoints on
     schedule, after the last frame and when stopped early. Returns what the last save wrote."""
@@ -485,20 +375,20 @@ def _frame_loop(job: SlamJob, seq: Sequence, system: SlamSystem, known: np.ndarr
             budget -= 1
             if report is not None and (_checkpoint_due(system, report) or
                                        loop.next_frame == len(seq)):
-                written, loop.saved = _save(run, manifest, system, loop, False, write), \
+                written, loop.saved = save_checkpoint(run, manifest, system, loop, False, write), \
                     loop.next_frame
             _emit(progress, job, seq, system, loop, report)
             _observe(watch, loop, report, system, seq)
             if job.should_stop is not None and job.should_stop():
                 break
         if loop.saved < loop.next_frame:  # stopped early: keep every frame done
-            written, loop.saved = _save(run, manifest, system, loop, False, write), \
+            written, loop.saved = save_checkpoint(run, manifest, system, loop, False, write), \
                 loop.next_frame
     return written  # on disk: leaving BackgroundWrites waited for every write
 
 
 def _step(frames: FramePrefetcher, system: SlamSystem, known: np.ndarray | None,
-          loop: _Loop, device: torch.device) -> FrameReport | None:
+          loop: LoopState, device: torch.device) -> FrameReport | None:
     """Process the next frame (read ahead by `frames`: the wait for it counts in the frame's
     time); frames with no valid depth are skipped, not fatal."""
     i = loop.next_frame
@@ -526,20 +416,8 @@ def _step(frames: FramePrefetcher, system: SlamSystem, known: np.ndarray | None,
     return report
 
 
-def _fps(loop: _Loop) -> float:
-    """Frames per second of the timed frames (NaN before any)."""
-    return loop.frames_timed / loop.elapsed_s if loop.elapsed_s > 0 else float("nan")
-
-
-def _fps_after_first(loop: _Loop) -> float:
-    """The rate of the frames after the first, whose initial mapping weighs on a short
-    sequence's `_fps` (NaN with fewer than two frames)."""
-    rest = loop.elapsed_s - loop.first_frame_s
-    return (loop.frames_timed - 1) / rest if loop.frames_timed > 1 and rest > 0 else float("nan")
-
-
 def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamSystem,
-          loop: _Loop, report: FrameReport | None) -> None:
+          loop: LoopState, report: FrameReport | None) -> None:
     loss = float("nan")
     if report is not None and report.track is not None:
         loss = report.track.loss
@@ -547,7 +425,7 @@ def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamS
         loss = report.map_loss
     ate = _ate(system, seq) if report is not None and report.mapped else float("nan")
     progress(ProgressEvent(stage=Mode(job.mode).value, done=loop.next_frame, total=len(seq),
-                           loss=loss, fps=_fps(loop), ate_m=ate, lost=system.counters.lost,
+                           loss=loss, fps=loop_fps(loop), ate_m=ate, lost=system.counters.lost,
                            saved=loop.saved))
 
 
