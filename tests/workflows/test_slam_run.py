@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 import torch
 
+import slamcore.utils.atomic as atomic
 from slamcore.checkpoint import tensor_bytes
 from slamcore.config import build_config
 from slamcore.data.sequence import Sequence, format_timestamps
-from slamcore.errors import ConfigError, DataError, RunFolderError
+from slamcore.errors import ConfigError, DataError, RunFolderError, SlamError
 from slamcore.eval.protocol import MeshOrigin, read_origin
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
@@ -138,6 +139,21 @@ def test_checkpoints_written_in_the_background_hold_what_direct_writes_hold(
     assert queued.keys() == direct.keys() and len(queued) >= 3
     for name in queued:
         assert queued[name] == direct[name], name
+
+
+def test_a_checkpoint_that_cannot_be_written_stops_the_job(
+        tiny_sequence: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    real = atomic.atomic_write_bytes
+
+    def disk_full(path: Path, data: bytes) -> Path:
+        if path.name == "state.pt":
+            raise SlamError(f"could not write {path}: No space left on device")
+        return real(path, data)
+
+    monkeypatch.setattr(atomic, "atomic_write_bytes", disk_full)  # the writer thread's call
+    with pytest.raises(SlamError, match="No space left"):
+        run_job(SlamJob(tiny_sequence, tmp_path / "run", _cfg(), "slam"))
+    assert not (tmp_path / "run" / "state.pt").exists()
 
 
 def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_path: Path
