@@ -139,6 +139,10 @@ def test_checkpoints_written_in_the_background_hold_what_direct_writes_hold(
     assert queued.keys() == direct.keys() and len(queued) >= 3
     for name in queued:
         assert queued[name] == direct[name], name
+    # how a checkpoint is written does not change what it means: a resume may switch it
+    resumed = run_job(SlamJob(tiny_sequence, tmp_path / "direct",
+                              _cfg(overrides=["system.threads=1"]), "slam"))
+    assert resumed.finished
 
 
 def test_a_checkpoint_that_cannot_be_written_stops_the_job(
