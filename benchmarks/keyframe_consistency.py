@@ -26,8 +26,9 @@ from slamcore.geometry.rays import backproject
 
 def depth_cloud(seq: Sequence, index: int, stride: int = 4) -> o3d.geometry.PointCloud:
     """Frame `index`'s depth points (every `stride`-th pixel) in its camera frame, 2 cm voxels."""
-    depth = np.zeros_like(seq.frame(index).depth)
-    depth[::stride, ::stride] = seq.frame(index).depth[::stride, ::stride]
+    full = seq.frame(index).depth
+    depth = np.zeros_like(full)
+    depth[::stride, ::stride] = full[::stride, ::stride]
     points = backproject(seq.intrinsics, torch.from_numpy(depth).double()).numpy()
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     return cloud.voxel_down_sample(0.02)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from slamcore.config import build_config
 from slamcore.data.sequence import Sequence
-from slamcore.workflows.inputs import suggest_realtime_preset
+from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
 
 sys.path.insert(0, str(Path(__file__).parent))
 from tracking_quality import CASES, load_speed
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     speed = load_speed()
     out = args.out or Path(tempfile.mkdtemp(prefix="slam-levers-"))
     if args.sequence is not None:
-        seq, preset, name = args.sequence, "replica", args.sequence.name
+        seq, preset, name = args.sequence, dataset_preset(args.sequence), args.sequence.name
         frames = len(Sequence(seq))
     else:
         source, preset, _, default_frames = CASES[args.case]

@@ -84,8 +84,7 @@ def rigid_mask(poses: Array, tol: float = 1e-4) -> NDArray[np.bool_]:
     r = np.where(finite[..., None, None], poses, 0.0)[..., :3, :3]
     gram = r @ np.swapaxes(r, -1, -2)
     ortho = np.abs(gram - np.eye(3)).max(axis=(-2, -1)) < tol
-    bottom = (np.abs(np.where(finite[..., None], poses[..., 3, :], 0.0) - [0, 0, 0, 1])
-              <= tol).all(axis=-1)
+    bottom = (np.abs(poses[..., 3, :] - [0, 0, 0, 1]) <= tol).all(axis=-1)
     return finite & ortho & bottom & (np.linalg.det(r) > 0)
 
 

@@ -89,8 +89,8 @@ def save_poses_before_refinement(out: RunFolder, system: SlamSystem) -> list[Pat
     """The frame loop's poses, kept beside poses.tum when the final refinement is about to
     move the keyframes (so the ATE before it can be checked with evo); removed otherwise."""
     path = out.file(RunFolder.BEFORE_REFINEMENT)
-    traj = trajectory_of(system)
-    if not system.refines_poses or traj is None:
+    traj = trajectory_of(system) if system.refines_poses else None
+    if traj is None:
         path.unlink(missing_ok=True)
         return []
     return [write_tum(path, traj)]
@@ -138,8 +138,8 @@ def restore_loop(run: RunFolder, mode: Mode, force: bool, system: SlamSystem,
     # an older state.pt carried its rays: the next checkpoint saves all of them as chunks
     saved_rays = len(system.keyframes) if "ray_chunks" in state else 0
     return LoopState(state["next_frame"], state["elapsed_s"], state["frames_timed"],
-                 state.get("first_frame_s", 0.0), state.get("dropped", 0),
-                 saved=state["next_frame"], ray_chunks=chunks, rays_saved=saved_rays)
+                     state.get("first_frame_s", 0.0), state.get("dropped", 0),
+                     saved=state["next_frame"], ray_chunks=chunks, rays_saved=saved_rays)
 
 
 def loop_fps(loop: LoopState) -> float:
@@ -149,6 +149,6 @@ def loop_fps(loop: LoopState) -> float:
 
 def fps_after_first(loop: LoopState) -> float:
     """The rate of the frames after the first, whose initial mapping weighs on a short
-    sequence's `_fps` (NaN with fewer than two frames)."""
+    sequence's `loop_fps` (NaN with fewer than two frames)."""
     rest = loop.elapsed_s - loop.first_frame_s
     return (loop.frames_timed - 1) / rest if loop.frames_timed > 1 and rest > 0 else float("nan")
