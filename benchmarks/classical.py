@@ -79,7 +79,7 @@ def new_grid(opts: ClassicalOptions) -> o3d.t.geometry.VoxelBlockGrid:
     return o3d.t.geometry.VoxelBlockGrid(
         attr_names=("tsdf", "weight", "color"),
         attr_dtypes=(o3c.float32, o3c.float32, o3c.float32),
-        attr_channels=((1), (1), (3)), voxel_size=opts.voxel, block_resolution=16,
+        attr_channels=[o3c.SizeVector([c]) for c in (1, 1, 3)], voxel_size=opts.voxel, block_resolution=16,
         block_count=opts.block_count, device=o3c.Device("CPU:0"))
 
 

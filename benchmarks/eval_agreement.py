@@ -72,7 +72,7 @@ def cull_both_ways(name: str, mesh: TriangleMesh, poses: np.ndarray, intr: Intri
         seen, s = cpu(visible_vertices, mesh, poses, intr, "occlusion", None,
                       cfg.cull_max_depth, cfg.cull_tolerance, cfg.cull_max_cameras,
                       ray_per_vertex=reference, occluder=whole)
-        out.append((seen[mesh.faces].any(axis=1), s))
+        out.append((np.asarray(seen[mesh.faces].any(axis=1), dtype=bool), s))
     (ref, ref_s), (fast, fast_s) = out
     print(f"| {name} | {len(mesh.faces):,} | {100 * ref.mean():.2f} % | "
           f"{100 * (ref != fast).mean():.3f} % ({(ref & ~fast).sum()} dropped, "

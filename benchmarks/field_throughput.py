@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import torch
 
-from slamcore.config.sections import EncodingConfig, FieldConfig
+from slamcore.config.sections import Backend, EncodingConfig, FieldConfig
 from slamcore.field.backend_cpp import cpp_available
 from slamcore.field.backend_tcnn import importable as tcnn_importable
 from slamcore.field.field import SceneField
@@ -50,7 +50,7 @@ def best_time(step: Callable[[], None], repeats: int, warmup: int = 2) -> tuple[
     return min(times)
 
 
-def measure(backend: str, cfg: FieldConfig, points: torch.Tensor, device: torch.device,
+def measure(backend: Backend, cfg: FieldConfig, points: torch.Tensor, device: torch.device,
             repeats: int) -> Timing:
     cfg = dataclasses.replace(cfg, encoding=dataclasses.replace(cfg.encoding, backend=backend))
     gen = torch.Generator().manual_seed(0)
@@ -93,7 +93,7 @@ def main() -> None:
     gen = torch.Generator().manual_seed(1)
     points = BOUNDS[0] + torch.rand(args.points, 3, generator=gen) * (BOUNDS[1] - BOUNDS[0])
     cpu = torch.device("cpu")
-    runs: list[tuple[str, torch.device, bool]] = [("torch", cpu, False)]
+    runs: list[tuple[Backend, torch.device, bool]] = [("torch", cpu, False)]
     if cpp_available():
         runs.append(("cpp", cpu, False))
         if args.bf16:

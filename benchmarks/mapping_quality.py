@@ -63,12 +63,15 @@ def training_depth_l1(run: Path, uniform: int | None, stride: int) -> float:
     cfg = RunFolder(run).read_manifest().slam_config()
     render = cfg.render if uniform is None else dataclasses.replace(
         cfg.render, n_uniform=uniform, n_surface=1, surface_range=1e-3)
+    gt = seq.gt_poses
+    if gt is None:
+        raise SystemExit(f"{seq.path} has no ground-truth poses to render the training views from")
     total, count = 0.0, 0
     for i in range(len(seq)):
         frame = seq.frame(i)
         depth = torch.from_numpy(frame.depth)
         sub = depth[::stride, ::stride]
-        pose = torch.from_numpy(seq.gt_poses[i]).float()
+        pose = torch.from_numpy(gt[i]).float()
         guide = depth if uniform is None else None
         img = render_image(field, seq.intrinsics, pose, render, cfg.field.truncation, guide,
                            stride=stride)

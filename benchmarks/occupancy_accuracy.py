@@ -38,16 +38,23 @@ def _report(name: str, grid: OccupancyGrid, scene: str, seed: int, opts: GridOpt
           f"{100 * acc.free_recall:5.1f} %  ground {g.source}, offset {g.offset:+.3f} m")
 
 
+def _gt_poses(seq: Sequence) -> np.ndarray:
+    gt = seq.gt_poses
+    if gt is None:
+        raise SystemExit(f"{seq.path} has no ground-truth poses")
+    return gt
+
+
 def _depth_points(seq: Sequence) -> np.ndarray:
     k = seq.meta.intrinsics
     v, u = np.mgrid[0:k.height:2, 0:k.width:2]
+    gt = _gt_poses(seq)
     out = []
     for i in range(len(seq)):
-        f = seq.frame(i)
-        d = f.depth[v, u]
+        d = seq.frame(i).depth[v, u]
         m = d > 0
         cam = np.stack([(u[m] - k.cx) / k.fx * d[m], (v[m] - k.cy) / k.fy * d[m], d[m]], 1)
-        out.append(cam @ f.gt_pose[:3, :3].T + f.gt_pose[:3, 3])
+        out.append(cam @ gt[i, :3, :3].T + gt[i, :3, 3])
     return np.concatenate(out)
 
 
@@ -61,7 +68,8 @@ def main() -> None:
     first = RunFolder(args.runs[0]).read_manifest()
     seq = Sequence(Path(first.sequence))
     pts = _depth_points(seq)
-    grid = occupancy_grid(pts, seq.gt_poses, fit_ground(pts, seq.gt_poses, 1e-3), opts)
+    gt = _gt_poses(seq)
+    grid = occupancy_grid(pts, gt, fit_ground(pts, gt, 1e-3), opts)
     _report("depth + GT poses (no reconstruction)", grid, args.scene, args.seed, opts)
     for run_dir in args.runs:
         run = RunFolder(run_dir)

@@ -33,11 +33,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+from typing import get_args
 
 import numpy as np
 import torch
 
 from slamcore.config import EvalConfig, SlamConfig, build_config
+from slamcore.config.sections import CullMode
 from slamcore.data.sequence import Sequence
 from slamcore.eval.report import Headline
 from slamcore.utils.runtime import device_name
@@ -113,7 +115,7 @@ def prepare_sequence(source: str, out: Path, frames: int | None, size: str | Non
 # ---------------------------------------------------------------- evaluation
 
 
-def eval_config(views: int, cull: str) -> EvalConfig:
+def eval_config(views: int, cull: CullMode) -> EvalConfig:
     return EvalConfig(n_views=views, cull=cull)
 
 
@@ -238,7 +240,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--coslam-set", action="append", default=[], help="override for (a)")
     ap.add_argument("--skip", action="append", default=[], choices=["coslam", "realtime", "open3d"])
     ap.add_argument("--views", type=int, default=100, help="depth L1 views (Co-SLAM: 1000)")
-    ap.add_argument("--cull", default="occlusion", help="mesh culling: none|frustum|occlusion")
+    ap.add_argument("--cull", default="occlusion", choices=get_args(CullMode), help="mesh culling")
     ap.add_argument("--no-mesh", action="store_true", help="skip meshes and mesh metrics")
     ap.add_argument("--mesh-voxel", type=float, default=0.04,
                     help="marching-cubes voxel of the neural meshes (m; DESIGN: 0.02, ~2 min "

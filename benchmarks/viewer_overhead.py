@@ -62,7 +62,8 @@ def main() -> None:
     args = parser.parse_args()
     seq = args.sequence or default_sequence()
     out = args.out or Path(tempfile.mkdtemp(prefix="viewer-bench-"))
-    off, on = [], []
+    off: list[float] = []
+    on: list[float] = []
     start = time.perf_counter()
     for k in range(args.pairs):
         order = (False, True) if k % 2 == 0 else (True, False)  # alternate who goes first
