@@ -36,7 +36,8 @@ def replica() -> SlamConfig:
 def tum() -> SlamConfig:
     """Co-SLAM's TUM settings (DESIGN.md section 5, bracketed values), tracking from an Open3D
     hybrid-odometry initial guess (the `realtime-tum` front end) instead of constant velocity
-    alone (measurements: README "Why the presets are set so")."""
+    alone, and without Co-SLAM's optim_cur (measurements: README "Why the presets are set
+    so")."""
     base = SlamConfig()
     return dataclasses.replace(
         base,
