@@ -44,6 +44,10 @@ def test_preset_values_follow_the_design() -> None:
     assert (rep.losses.rgb, rep.losses.sdf, tum.losses.rgb, tum.losses.sdf) == (5, 1000, 1, 5000)
     assert (rep.mapping.first_iterations, tum.mapping.first_iterations) == (200, 1000)
     assert tiny.tracking.n_rays < rep.tracking.n_rays
+    # README "Why the presets are set so": tum keeps Co-SLAM's rendered tracking (after the
+    # front end's guess) and leaves optim_cur off, both measured
+    assert tum.tracking.method == "render" and tum.tracking.frontend == "open3d"
+    assert not tum.mapping.optimise_current
 
 
 def test_scannet_preset_is_coslams_scannet_config() -> None:
