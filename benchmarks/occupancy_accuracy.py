@@ -45,10 +45,9 @@ def _gt_poses(seq: Sequence) -> np.ndarray:
     return gt
 
 
-def _depth_points(seq: Sequence) -> np.ndarray:
+def _depth_points(seq: Sequence, gt: np.ndarray) -> np.ndarray:
     k = seq.meta.intrinsics
     v, u = np.mgrid[0:k.height:2, 0:k.width:2]
-    gt = _gt_poses(seq)
     out = []
     for i in range(len(seq)):
         d = seq.frame(i).depth[v, u]
@@ -67,8 +66,8 @@ def main() -> None:
     opts = GridOptions()
     first = RunFolder(args.runs[0]).read_manifest()
     seq = Sequence(Path(first.sequence))
-    pts = _depth_points(seq)
     gt = _gt_poses(seq)
+    pts = _depth_points(seq, gt)
     grid = occupancy_grid(pts, gt, fit_ground(pts, gt, 1e-3), opts)
     _report("depth + GT poses (no reconstruction)", grid, args.scene, args.seed, opts)
     for run_dir in args.runs:
