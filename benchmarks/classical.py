@@ -152,12 +152,8 @@ def write_outputs(result: ClassicalResult, out_dir: Path) -> list[Path]:
 
 def ate_rmse(seq: Sequence, traj: Trajectory) -> float | None:
     """ATE RMSE (m, rigid alignment) of `traj` against the sequence's ground truth."""
-    gt = seq.gt_poses
-    if gt is None:
-        return None
-    ok = seq.gt_valid
-    gt_traj = Trajectory(seq.timestamps[ok], gt[ok])
-    return ate(gt_traj, traj).rmse
+    gt = seq.gt_trajectory()
+    return None if gt is None else ate(gt, traj).rmse
 
 
 def load_module() -> ModuleType:

@@ -20,7 +20,7 @@ import torch
 from slamcore.checkpoint import RunFolder
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
-from slamcore.formats.trajectory import Trajectory, read_tum
+from slamcore.formats.trajectory import read_tum
 from slamcore.geometry.rays import backproject
 
 
@@ -61,8 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     for run_dir in args.runs:
         run = RunFolder(run_dir)
         seq = Sequence(Path(run.read_manifest().sequence))
-        assert seq.gt_poses is not None, f"{run_dir}'s sequence has no ground truth"
-        gt = Trajectory(seq.timestamps[seq.gt_valid], seq.gt_poses[seq.gt_valid])
+        gt = seq.gt_trajectory()
+        assert gt is not None, f"{run_dir}'s sequence has no ground truth"
         frames = np.load(run.file("keyframes.npz"))["frame_ids"]
         clouds = {int(i): depth_cloud(seq, int(i)) for i in frames}
         for name in (RunFolder.BEFORE_REFINEMENT, "poses.tum"):

@@ -249,6 +249,14 @@ class Sequence:
             return np.zeros(len(self), dtype=bool)
         return np.isfinite(self._gt).all(axis=(1, 2))  # type: ignore[return-value]
 
+    def gt_trajectory(self) -> Trajectory | None:
+        """The ground truth of the frames whose pose is known, as a trajectory (None without
+        ground truth)."""
+        if self._gt is None:
+            return None
+        valid = self.gt_valid
+        return Trajectory(self._stamps[valid], self._gt[valid])
+
     @property
     def gt_mesh_path(self) -> Path | None:
         path = self.path / MESH_FILE

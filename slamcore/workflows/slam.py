@@ -27,7 +27,7 @@ from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
 from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
-from slamcore.formats.trajectory import Trajectory, read_tum
+from slamcore.formats.trajectory import read_tum
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
@@ -41,6 +41,7 @@ from slamcore.workflows.loop_state import (
     restore_loop,
     save_checkpoint,
     save_poses_before_refinement,
+    trajectory_of,
 )
 from slamcore.workflows.observers import FrameEvent, FrameObserver, Observers
 from slamcore.workflows.progress import (
@@ -182,13 +183,11 @@ class LiveClock:
 def _ate(system: SlamSystem, seq: Sequence) -> float:
     """Current ATE RMSE (rigid alignment, eval.trajectory.ate) against GT; NaN when fewer
     than 3 processed frames have ground truth."""
-    gt, valid = seq.gt_poses, seq.gt_valid
-    stamps, est = system.trajectory()
-    if gt is None or len(stamps) < 3:
+    gt, est = seq.gt_trajectory(), trajectory_of(system)
+    if gt is None or est is None or len(est) < 3:
         return float("nan")
     try:
-        result = ate(Trajectory(seq.timestamps[valid], gt[valid]),
-                     Trajectory(np.asarray(stamps), est.cpu().double().numpy()))
+        result = ate(gt, est)
     except EvaluationError:
         return float("nan")
     return result.rmse
@@ -248,11 +247,10 @@ def _complete_summary(run: RunFolder, seq: Sequence) -> SlamSummary:
     timing = (read_json_object(run.timing_path, "timing log", RunFolderError)
               if run.timing_path.is_file() else {})
     rmse = float("nan")
-    if seq.gt_poses is not None and run.poses_path.is_file():
-        valid = seq.gt_valid
+    gt = seq.gt_trajectory()
+    if gt is not None and run.poses_path.is_file():
         try:
-            rmse = ate(Trajectory(seq.timestamps[valid], seq.gt_poses[valid]),
-                       read_tum(run.poses_path)).rmse
+            rmse = ate(gt, read_tum(run.poses_path)).rmse
         except EvaluationError:
             pass
     frames = int(timing.get("frames", 0))

@@ -61,6 +61,10 @@ def test_round_trip(tmp_path: Path) -> None:
     gt = seq.gt_poses
     assert gt.shape == (4, 4, 4) and np.isnan(gt[2]).all()
     np.testing.assert_allclose(gt[3], frames[3].gt_pose, atol=1e-8)
+    traj = seq.gt_trajectory()  # the frames with a known pose only
+    assert traj is not None and len(traj) == 3
+    np.testing.assert_allclose(traj.timestamps, seq.timestamps[[0, 1, 3]])
+    np.testing.assert_allclose(traj.poses, gt[[0, 1, 3]])
     np.testing.assert_array_equal(seq.bounds, [[-1, -1, 0], [1, 1, 3]])
     f = seq.frame(1)
     assert f.rgb.dtype == np.float32 and f.depth.dtype == np.float32
@@ -75,6 +79,7 @@ def test_no_gt_and_fingerprint_changes_with_content(tmp_path: Path) -> None:
     frames = [dataclasses.replace(f, gt_pose=None) for f in _frames(2)]
     a = Sequence(write_sequence(tmp_path / "a", _meta(2), frames))
     assert a.gt_poses is None and not a.gt_valid.any() and a.gt_mesh_path is None
+    assert a.gt_trajectory() is None
     assert not (tmp_path / "a" / "groundtruth.tum").exists()
     b = Sequence(write_sequence(tmp_path / "b", dataclasses.replace(_meta(2), name="u"), frames))
     assert a.fingerprint() != b.fingerprint()
