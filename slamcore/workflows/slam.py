@@ -333,7 +333,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
             loop.refine_s = refined.seconds
             written = [*before, *_finish(run, manifest, system, loop, device, Mode(job.mode))]
         else:
-            written = [*written, *refined.written]
+            written = [*written, *before, *refined.written]
     done = finished and refined.finished
     ate = _ate(system, seq) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,

@@ -75,6 +75,7 @@ def test_a_stop_during_the_refinement_resumes_there_bit_identically(
     assert not first.finished and first.refine_interrupted
     assert (first.refine_done, first.refine_total, first.saved_frames) == (7, ITERATIONS, 12)
     assert run / "refine.pt" in first.written
+    assert run / "poses_before_refinement.tum" in first.written  # written before it began
     assert not json.loads((run / "manifest.json").read_text())["progress"]["finished"]
     before = torch.load(run / "refine.pt", weights_only=True)["refine_s"]
     events: list[ProgressEvent] = []
