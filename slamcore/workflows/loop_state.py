@@ -85,12 +85,13 @@ def trajectory_of(system: SlamSystem) -> Trajectory | None:
     return Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
 
 
-def save_poses_before_refinement(out: RunFolder, system: SlamSystem) -> list[Path]:
-    """The frame loop's poses, kept beside poses.tum when the final refinement is about to
-    move the keyframes (so the ATE before it can be checked with evo); removed otherwise."""
+def save_poses_before_refinement(out: RunFolder, system: SlamSystem,
+                                 traj: Trajectory | None) -> list[Path]:
+    """The frame loop's poses `traj` (`trajectory_of(system)` before the refinement), kept
+    beside poses.tum when the final refinement is about to move the keyframes (so the ATE
+    before it can be checked with evo); removed otherwise."""
     path = out.file(RunFolder.BEFORE_REFINEMENT)
-    traj = trajectory_of(system) if system.refines_poses else None
-    if traj is None:
+    if traj is None or not system.refines_poses:
         path.unlink(missing_ok=True)
         return []
     return [write_tum(path, traj)]

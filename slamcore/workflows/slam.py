@@ -27,7 +27,7 @@ from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
 from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
-from slamcore.formats.trajectory import read_tum
+from slamcore.formats.trajectory import Trajectory, read_tum
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
@@ -180,10 +180,10 @@ class LiveClock:
         return newest
 
 
-def _ate(system: SlamSystem, seq: Sequence) -> float:
-    """Current ATE RMSE (rigid alignment, eval.trajectory.ate) against GT; NaN when fewer
-    than 3 processed frames have ground truth."""
-    gt, est = seq.gt_trajectory(), trajectory_of(system)
+def _ate(est: Trajectory | None, seq: Sequence) -> float:
+    """ATE RMSE of `est` (rigid alignment, eval.trajectory.ate) against GT; NaN without ground
+    truth, with fewer than 3 estimated poses, or when too few of them match it."""
+    gt = seq.gt_trajectory()
     if gt is None or est is None or len(est) < 3:
         return float("nan")
     try:
@@ -322,12 +322,14 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     if job.mode == Mode.MAP and known is None:
         raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
     written = _frame_loop(job, seq, system, known, loop, run, manifest, device, progress, watch)
-    ate_frames = _ate(system, seq)
+    frames_traj = trajectory_of(system)  # the frame loop's poses, before any refinement
+    ate_frames = _ate(frames_traj, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
     before: list[Path] = []
     if finished:
         if not manifest.progress.finished or job.force:
-            before = save_poses_before_refinement(outputs_folder(run, Mode(job.mode)), system)
+            before = save_poses_before_refinement(outputs_folder(run, Mode(job.mode)), system,
+                                                  frames_traj)
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
@@ -335,7 +337,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
         else:
             written = [*written, *before, *refined.written]
     done = finished and refined.finished
-    ate = _ate(system, seq) if done else ate_frames
+    ate = _ate(trajectory_of(system), seq) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
                        system.counters.skipped, loop.dropped, loop.elapsed_s, loop_fps(loop),
                        device_name(device),
@@ -421,7 +423,8 @@ def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamS
         loss = report.track.loss
     elif report is not None:
         loss = report.map_loss
-    ate = _ate(system, seq) if report is not None and report.mapped else float("nan")
+    mapped = report is not None and report.mapped
+    ate = _ate(trajectory_of(system), seq) if mapped else float("nan")
     progress(ProgressEvent(stage=Mode(job.mode).value, done=loop.next_frame, total=len(seq),
                            loss=loss, fps=loop_fps(loop), ate_m=ate, lost=system.counters.lost,
                            saved=loop.saved))
