@@ -46,7 +46,7 @@ class ClassicalOptions:
     """Peer settings. Convention: voxel, truncation and depth limits in metres."""
 
     method: str = "point_to_plane"
-    iterations: int = 10  # finest pyramid level (then half, a quarter), Open3D's [10, 5, 3]
+    iterations: int = 10  # coarsest pyramid level (then half, a quarter): Open3D's [10, 5, 3]
     depth_max: float = 5.0  # odometry
     tsdf_depth_max: float = 5.0  # integration (speed.py: the SLAM preset's far plane)
     voxel: float = 0.02

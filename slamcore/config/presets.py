@@ -135,11 +135,11 @@ def realtime() -> SlamConfig:
 
 def realtime_tum() -> SlamConfig:
     """`realtime` for TUM RGB-D's Kinect frames: the front end is Open3D's hybrid (depth +
-    intensity) odometry with 40 iterations at the finest level, each keyframe keeps Co-SLAM's
-    5 % of its pixels as rays (more did not lower the TUM trajectories' error and widened
-    fr1/xyz's spread), and the final refinement (`realtime`'s 1000 iterations)
-    bundle-adjusts the keyframes with 3x the pose learning rate (measurements: README "Why
-    the presets are set so" and "Drift")."""
+    intensity) odometry with 40, 20 and 10 iterations from the coarsest pyramid level to the
+    finest, each keyframe keeps Co-SLAM's 5 % of its pixels as rays (more did not lower the
+    TUM trajectories' error and widened fr1/xyz's spread), and the final refinement
+    (`realtime`'s 1000 iterations) bundle-adjusts the keyframes with 3x the pose learning
+    rate (measurements: README "Why the presets are set so" and "Drift")."""
     base = realtime()
     return dataclasses.replace(
         base, preset="realtime-tum",

@@ -138,7 +138,8 @@ class TrackingConfig:
     #: previous frame composed with its estimated pose; constant velocity when it fails).
     frontend: Frontend = "none"
     frontend_method: FrontendMethod = "point_to_plane"  # point_to_plane | hybrid | intensity
-    frontend_iterations: int = setting(6, ge=1)  # at the finest of 3 pyramid levels (n, n/2, n/4)
+    #: Iterations n, n/2, n/4 from the coarsest of 3 pyramid levels to the finest.
+    frontend_iterations: int = setting(6, ge=1)
     frontend_depth_max: float = setting(5.0, gt=0)  # metres; farther depth is ignored by odometry
     frontend_min_fitness: float = setting(0.3, ge=0, le=1)  # share of pixels with correspondences
     lost_loss_factor: float = setting(10.0, gt=0)

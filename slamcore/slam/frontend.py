@@ -33,8 +33,9 @@ METHODS = {"point_to_plane": o3d.t.pipelines.odometry.Method.PointToPlane,
 
 @dataclass(frozen=True)
 class OdometrySettings:
-    """Open3D multi-scale odometry. `iterations` at the finest of three pyramid levels (half,
-    then a quarter, at the coarser ones). Convention: depth_max and step limits in metres."""
+    """Open3D multi-scale odometry over three pyramid levels: `iterations` at the coarsest,
+    half at the middle one and a quarter at the finest (`pyramid_criteria`). Convention:
+    depth_max and step limits in metres."""
 
     method: str = "point_to_plane"
     iterations: int = 6
@@ -75,6 +76,16 @@ def intrinsic_matrix(intr: Intrinsics) -> o3c.Tensor:
                                 [0.0, 0.0, 1.0]]), o3c.float64)
 
 
+def pyramid_criteria(iterations: int) -> list[o3d.t.pipelines.odometry.OdometryConvergenceCriteria]:
+    """Iteration limits for three pyramid levels in Open3D's order, coarse to fine:
+    `iterations` at the coarsest (a quarter of the image size), then half, then a quarter of
+    them at the full size, in the proportions of Open3D's default [10, 5, 3]. Every level
+    runs at least one iteration."""
+    n = max(1, iterations)
+    return [o3d.t.pipelines.odometry.OdometryConvergenceCriteria(k)
+            for k in (n, max(1, n // 2), max(1, n // 4))]
+
+
 def rgbd_odometry(prev: o3d.t.geometry.RGBDImage, cur: o3d.t.geometry.RGBDImage,
                   intr: Intrinsics, init: NDArray[np.float64],
                   settings: OdometrySettings) -> OdometryEstimate:
@@ -83,8 +94,7 @@ def rgbd_odometry(prev: o3d.t.geometry.RGBDImage, cur: o3d.t.geometry.RGBDImage,
     Never raises for bad frames: a failure (Open3D error, low fitness, non-finite or
     implausibly large motion) comes back with `ok=False`."""
     odo = o3d.t.pipelines.odometry
-    n = max(1, settings.iterations)
-    criteria = [odo.OdometryConvergenceCriteria(k) for k in (n, max(1, n // 2), max(1, n // 4))]
+    criteria = pyramid_criteria(settings.iterations)
     try:
         res = odo.rgbd_odometry_multi_scale(cur, prev, intrinsic_matrix(intr),
                                             o3c.Tensor(init.astype(np.float64)), 1.0,

@@ -6,6 +6,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import open3d as o3d
+import open3d.core as o3c
 import pytest
 import torch
 
@@ -18,6 +20,8 @@ from slamcore.slam.frontend import (
     OdometryFrontEnd,
     OdometrySettings,
     build_frontend,
+    intrinsic_matrix,
+    pyramid_criteria,
     rgbd_odometry,
     to_rgbd,
 )
@@ -86,3 +90,24 @@ def test_build_frontend_by_name(pair: Sequence) -> None:
         build_frontend(TrackingConfig(frontend="orb"), pair.intrinsics)
     with pytest.raises(ConfigError, match="tracking.frontend_method"):
         build_frontend(TrackingConfig(frontend="open3d", frontend_method="icp"), pair.intrinsics)
+
+
+def test_pyramid_criteria_run_coarse_to_fine(pair: Sequence) -> None:
+    """The schedule is n, n/2, n/4, and Open3D applies its first entry to the coarsest level:
+    iterations only there (40x30 pixels here) cannot recover the motion, iterations only at
+    the last entry (the full 160x120) do. The front end's documentation relies on this order."""
+    assert [c.max_iteration for c in pyramid_criteria(40)] == [40, 20, 10]
+    assert [c.max_iteration for c in pyramid_criteria(1)] == [1, 1, 1]
+    a, b = pair.frame(0), pair.frame(1)
+    rel = _gt_relative(pair)
+    odo = o3d.t.pipelines.odometry
+
+    def error(schedule: tuple[int, int, int]) -> float:
+        criteria = [odo.OdometryConvergenceCriteria(k) for k in schedule]
+        res = odo.rgbd_odometry_multi_scale(
+            to_rgbd(b.rgb, b.depth), to_rgbd(a.rgb, a.depth), intrinsic_matrix(pair.intrinsics),
+            o3c.Tensor(np.eye(4)), 1.0, 5.0, criteria, odo.Method.PointToPlane)
+        return float(np.linalg.norm(res.transformation.numpy()[:3, 3] - rel[:3, 3]))
+
+    assert error((0, 0, 30)) < 2e-3
+    assert error((30, 0, 0)) > 5 * error((0, 0, 30))
