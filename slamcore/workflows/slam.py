@@ -1,5 +1,6 @@
-"""`slam run`, `slam map` and `slam track`: the per-frame loop over a prepared sequence,
-writing a resumable run folder.
+"""`slam run`, `slam map` and `slam track`: open (or resume) the run folder, run the frame
+loop over a prepared sequence (workflows/frame_loop.py), then the final refinement and the
+run's last files.
 
 Convention: estimated poses are c2w, written as TUM text (poses.tum) in the sequence's
 ground-truth frame (the first frame starts at its ground-truth pose when one exists).
@@ -10,10 +11,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import time
-from collections.abc import Callable
 from collections.abc import Sequence as Seq
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,18 +20,18 @@ import torch
 
 from slamcore.checkpoint import Manifest, RunFolder, check_compatible
 from slamcore.config import SlamConfig, to_dict, validate
-from slamcore.data.prefetch import FramePrefetcher
 from slamcore.data.sequence import Sequence, match_timestamps
 from slamcore.errors import DataError, EvaluationError, RunFolderError
 from slamcore.eval.trajectory import ate
 from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
-from slamcore.formats.trajectory import Trajectory, read_tum
-from slamcore.slam.frames import FrameTensors
-from slamcore.slam.system import FrameReport, Mode, SlamSystem
-from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
+from slamcore.formats.trajectory import read_tum
+from slamcore.slam.system import Mode, SlamSystem
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
+from slamcore.workflows.frame_loop import frame_loop, trajectory_ate
 from slamcore.workflows.inputs import open_inputs
+from slamcore.workflows.job import SlamJob as SlamJob
+from slamcore.workflows.job import SlamSummary as SlamSummary
 from slamcore.workflows.loop_state import (
     LoopState,
     fps_after_first,
@@ -43,7 +42,7 @@ from slamcore.workflows.loop_state import (
     save_poses_before_refinement,
     trajectory_of,
 )
-from slamcore.workflows.observers import FrameEvent, FrameObserver, Observers
+from slamcore.workflows.observers import FrameObserver, Observers
 from slamcore.workflows.progress import (
     FIRST_FRAME_STAGE,
     KERNEL_STAGE,
@@ -57,51 +56,6 @@ from slamcore.workflows.runs import find_run_dir as find_run_dir
 from slamcore.workflows.runs import run_name as run_name
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class SlamJob:
-    """What to run. `poses` (MAP mode): "gt" or a run folder whose poses.tum to use."""
-
-    sequence: Path
-    run: Path
-    cfg: SlamConfig
-    mode: Mode | str
-    poses: str = "gt"
-    stop_after: int | None = None  # process at most this many frames now (then stop, resumable)
-    #: Polled after each frame and refinement iteration: True stops the job at that point,
-    #: with a checkpoint of every frame (and refinement iteration) done (the CLI's Ctrl-C).
-    should_stop: Callable[[], bool] | None = None
-    force: bool = False  # run a finished run folder again from its first frame
-    allow_changes: bool = False  # resume with settings other than the run's (recorded)
-
-
-@dataclass(frozen=True)
-class SlamSummary:
-    run: Path
-    frames: int
-    lost: int
-    skipped: int
-    dropped: int
-    duration_s: float
-    fps: float
-    device: str
-    ate_rmse_m: float | None
-    finished: bool
-    written: tuple[Path, ...]
-    refine_s: float = 0.0  # the final refinement's wall time (not in duration_s or fps)
-    first_frame_s: float = 0.0  # the first frame's seconds, its initial mapping included (in
-    #: duration_s too)
-    fps_after_first: float = math.nan  # the rate of the frames after it
-    ate_before_refine_m: float | None = None  # ATE of the frame loop's poses (before refine_s)
-    already_complete: bool = False  # the run folder was finished: nothing was done or written
-    saved_frames: int = 0  # frames the run folder's checkpoint holds
-    refine_interrupted: bool = False  # stopped during the final refinement (saved part-way)
-    refine_done: int = 0  # final-refinement iterations done (saved, when interrupted)
-    refine_total: int = 0  # final-refinement iterations in all (0: none)
-    refine_resumed_at: int = 0  # the iteration this job resumed the refinement at (0: start)
-
-
 
 
 def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
@@ -157,48 +111,6 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
                         architecture=dataclasses.asdict(field.describe()))
     run.write_manifest(manifest)
     return run, manifest
-
-
-class LiveClock:
-    """Frames arrive at their timestamps (a live camera): `advance` returns the newest frame
-    that has arrived, so frames the system was too slow for are dropped, and waits when the
-    system is ahead of the stream."""
-
-    def __init__(self, timestamps: np.ndarray) -> None:
-        self.timestamps = timestamps
-        self._origin: tuple[float, float] | None = None
-
-    def advance(self, i: int) -> int:
-        if self._origin is None:
-            self._origin = (time.perf_counter(), float(self.timestamps[i]))
-        wall0, stamp0 = self._origin
-        now = stamp0 + time.perf_counter() - wall0
-        newest = int(np.searchsorted(self.timestamps, now, side="right")) - 1
-        if newest <= i:
-            time.sleep(max(0.0, float(self.timestamps[i]) - now))
-            return i
-        return newest
-
-
-def _ate(est: Trajectory | None, seq: Sequence) -> float:
-    """ATE RMSE of `est` (rigid alignment, eval.trajectory.ate) against GT; NaN without ground
-    truth, with fewer than 3 estimated poses, or when too few of them match it."""
-    gt = seq.gt_trajectory()
-    if gt is None or est is None or len(est) < 3:
-        return float("nan")
-    try:
-        result = ate(gt, est)
-    except EvaluationError:
-        return float("nan")
-    return result.rmse
-
-
-def _checkpoint_due(system: SlamSystem, report: FrameReport) -> bool:
-    """After every `system.checkpoint_every`-th mapping step (the first frame's included)."""
-    if not report.mapped:
-        return False
-    step = (system.counters.processed - 1) // system.cfg.mapping.map_every
-    return step % system.cfg.system.checkpoint_every == 0
 
 
 def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: LoopState,
@@ -264,12 +176,6 @@ def _complete_summary(run: RunFolder, seq: Sequence) -> SlamSummary:
                        saved_frames=len(seq))
 
 
-def _pose_tensor(poses: np.ndarray | None, i: int, device: torch.device) -> torch.Tensor | None:
-    if poses is None or not np.isfinite(poses[i]).all():
-        return None
-    return torch.from_numpy(poses[i]).to(device, torch.float32)
-
-
 def run_job(job: SlamJob, progress: ProgressCallback = no_progress,
             observers: Seq[FrameObserver] = ()) -> SlamSummary:
     """Run (or resume) a job to the end of the sequence, or for `stop_after` frames;
@@ -284,16 +190,6 @@ def run_job(job: SlamJob, progress: ProgressCallback = no_progress,
     finally:
         watch.close()
         torch.set_num_threads(threads)
-
-
-def _observe(watch: Observers, loop: LoopState, report: FrameReport | None, system: SlamSystem,
-             seq: Sequence) -> None:
-    """Tell the observers of a processed frame; their time counts in the frame rate."""
-    if not watch or report is None or loop.frame is None:
-        return
-    start = time.perf_counter()
-    watch.frame(FrameEvent(loop.frame, report, system, seq))
-    loop.elapsed_s += time.perf_counter() - start
 
 
 def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> SlamSummary:
@@ -321,9 +217,9 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     check_cameras_in_bounds(seq, known)
     if job.mode == Mode.MAP and known is None:
         raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
-    written = _frame_loop(job, seq, system, known, loop, run, manifest, device, progress, watch)
+    written = frame_loop(job, seq, system, known, loop, run, manifest, device, progress, watch)
     frames_traj = trajectory_of(system)  # the frame loop's poses, before any refinement
-    ate_frames = _ate(frames_traj, seq)
+    ate_frames = trajectory_ate(frames_traj, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
     before: list[Path] = []
     if finished:
@@ -337,7 +233,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
         else:
             written = [*written, *before, *refined.written]
     done = finished and refined.finished
-    ate = _ate(trajectory_of(system), seq) if done else ate_frames
+    ate = trajectory_ate(trajectory_of(system), seq) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
                        system.counters.skipped, loop.dropped, loop.elapsed_s, loop_fps(loop),
                        device_name(device),
@@ -348,86 +244,6 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
                        saved_frames=loop.saved, refine_interrupted=not refined.finished,
                        refine_done=refined.done, refine_total=refined.total,
                        refine_resumed_at=refined.resumed_at)
-
-
-def _frame_loop(job: SlamJob, seq: Sequence, system: SlamSystem, known: np.ndarray | None,
-                loop: LoopState, run: RunFolder, manifest: Manifest, device: torch.device,
-                progress: ProgressCallback, watch: Observers) -> list[Path]:
-    """The frames still to do (all, or `stop_after`, or until `should_stop`); checkpoints on
-    schedule, after the last frame and when stopped early. Returns what the last save wrote."""
-    written: list[Path] = []
-    budget = job.stop_after if job.stop_after is not None else len(seq)
-    live = job.cfg.realtime.enabled and not job.cfg.realtime.offline
-    clock = LiveClock(seq.timestamps) if live else None
-    left = len(seq) - loop.next_frame
-    progress(ProgressEvent(stage=Mode(job.mode).value, done=loop.next_frame, total=len(seq),
-                           saved=loop.saved, message="no frame left" if left == 0 else
-                           (f"resuming at frame {loop.next_frame}" if loop.next_frame else "")))
-    watch.start(seq)
-    with FramePrefetcher(seq) as frames, BackgroundWrites() as writes:
-        write = writes.write if job.cfg.system.background_writes else atomic_write_bytes
-        while loop.next_frame < len(seq) and budget > 0:
-            if clock is not None and system.counters.processed > 0:  # the clock starts after
-                newest = clock.advance(loop.next_frame)
-                loop.dropped += newest - loop.next_frame
-                loop.next_frame = newest  # the first frame's initial mapping
-            report = _step(frames, system, known, loop, device)
-            budget -= 1
-            if report is not None and (_checkpoint_due(system, report) or
-                                       loop.next_frame == len(seq)):
-                written, loop.saved = save_checkpoint(run, manifest, system, loop, False, write), \
-                    loop.next_frame
-            _emit(progress, job, seq, system, loop, report)
-            _observe(watch, loop, report, system, seq)
-            if job.should_stop is not None and job.should_stop():
-                break
-        if loop.saved < loop.next_frame:  # stopped early: keep every frame done
-            written, loop.saved = save_checkpoint(run, manifest, system, loop, False, write), \
-                loop.next_frame
-    return written  # on disk: leaving BackgroundWrites waited for every write
-
-
-def _step(frames: FramePrefetcher, system: SlamSystem, known: np.ndarray | None,
-          loop: LoopState, device: torch.device) -> FrameReport | None:
-    """Process the next frame (read ahead by `frames`: the wait for it counts in the frame's
-    time); frames with no valid depth are skipped, not fatal."""
-    i = loop.next_frame
-    start = time.perf_counter()
-    frame = frames.frame(i)
-    loop.next_frame += 1
-    loop.frame = frame
-    if not (frame.depth > 0).any():
-        log.warning("frame %d has no valid depth: skipped", i)
-        system.counters.skipped += 1
-        return None
-    pose = _pose_tensor(known, i, device)
-    if system.mode == Mode.MAP and pose is None:
-        log.warning("frame %d has no valid pose: skipped", i)
-        system.counters.skipped += 1
-        return None
-    report = system.process(FrameTensors.from_frame(frame, device), pose)
-    if device.type != "cpu":
-        torch.cuda.synchronize(device)
-    seconds = time.perf_counter() - start
-    if loop.frames_timed == 0:
-        loop.first_frame_s = seconds
-    loop.elapsed_s += seconds
-    loop.frames_timed += 1
-    return report
-
-
-def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamSystem,
-          loop: LoopState, report: FrameReport | None) -> None:
-    loss = float("nan")
-    if report is not None and report.track is not None:
-        loss = report.track.loss
-    elif report is not None:
-        loss = report.map_loss
-    mapped = report is not None and report.mapped
-    ate = _ate(trajectory_of(system), seq) if mapped else float("nan")
-    progress(ProgressEvent(stage=Mode(job.mode).value, done=loop.next_frame, total=len(seq),
-                           loss=loss, fps=loop_fps(loop), ate_m=ate, lost=system.counters.lost,
-                           saved=loop.saved))
 
 
 def run_config(run_dir: Path, overrides: list[str]) -> SlamConfig:

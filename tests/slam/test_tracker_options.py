@@ -21,8 +21,8 @@ from slamcore.slam.pose import constant_velocity, relative_motion
 from slamcore.slam.system import Mode
 from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
-from slamcore.workflows import slam as slam_workflow
-from slamcore.workflows.slam import LiveClock
+from slamcore.workflows import frame_loop as frame_loop_module
+from slamcore.workflows.frame_loop import LiveClock
 from tests.slam.fitted import tiny_system
 
 TARGET = torch.tensor([0.3, -0.2, 0.1])
@@ -95,7 +95,7 @@ class _FakeTime:
 def test_live_clock_drops_late_frames_and_waits_when_early(monkeypatch: pytest.MonkeyPatch
                                                            ) -> None:
     fake = _FakeTime()
-    monkeypatch.setattr(slam_workflow, "time", fake)
+    monkeypatch.setattr(frame_loop_module, "time", fake)
     clock = LiveClock(np.arange(10) * 0.1)  # a 10 Hz camera
     assert clock.advance(0) == 0  # the clock starts
     fake.now += 0.35  # the system took 0.35 s on frame 0: frames 1 and 2 were missed
