@@ -11,7 +11,9 @@ Levers (config overrides on the case's preset; `--base realtime` is `slam run --
 --offline`, i.e. the realtime preset suited to the sequence):
 odometry (the guess kept), sdf (frame-to-model SDF alignment), sdf+render, render (Co-SLAM's
 rendered-ray iterations), loops (keyframe pose graph with loop closure), ba (keyframe poses
-refined in the mapping steps), ba+cur (and the current frame's pose: Co-SLAM's optim_cur).
+refined in the mapping steps), ba+cur (and the current frame's pose: Co-SLAM's optim_cur),
+nosmooth (the realtime presets' trajectory smoother off). The `open3d+smooth` row is the
+peer's trajectory through the same smoother as the base preset's (slam/smoothing.py).
 Prints one table: ATE RMSE (rigid alignment, evo_ape -a) in cm, frames/s of the frame loop.
 """
 
@@ -22,8 +24,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from slamcore.config import build_config
+from slamcore.config import SmoothingConfig, build_config
 from slamcore.data.sequence import Sequence
+from slamcore.eval.trajectory import ate
+from slamcore.formats.trajectory import Trajectory, read_tum
+from slamcore.slam.smoothing import smooth_trajectory
 from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -40,10 +45,20 @@ LEVERS: dict[str, list[str]] = {
     "ba": ["mapping.pose_update_every=1"],
     "ba+cur": ["mapping.pose_update_every=1", "mapping.optimise_current=true"],
     "cur": ["mapping.optimise_current=true"],
+    "nosmooth": ["smoothing.enabled=false"],
 }
 
-COLUMNS = [("lever", 12), ("frames", 7), ("ATE cm", 9), ("fps", 8), ("lost", 6),
+COLUMNS = [("lever", 15), ("frames", 7), ("ATE cm", 9), ("fps", 8), ("lost", 6),
            ("vs o3d", 8), ("fps/o3d", 9)]
+
+
+def smoothed_ate(seq: Path, poses: Path, cfg: SmoothingConfig) -> float | None:
+    """ATE RMSE (m) of the trajectory in `poses` after the smoother `cfg` (enabled or not)."""
+    gt, traj = Sequence(seq).gt_trajectory(), read_tum(poses)
+    if gt is None:
+        return None
+    return ate(gt, Trajectory(traj.timestamps, smooth_trajectory(traj.timestamps, traj.poses,
+                                                                 cfg))).rmse
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     peer = speed.run_peer(seq, out / "runs", cfg_eval, 5.0, mesh=False)
     cells = [["open3d", str(peer.frames), speed.cm(peer.metrics.ate_rmse_m),
               f"{peer.fps:.2f}", "0", "1.00", "1.00"]]
+    smoothing = build_config(base, overrides=extra + args.sets).smoothing
+    peer_smooth = smoothed_ate(seq, out / "runs" / "open3d" / "poses.tum", smoothing)
+    cells.append(["open3d+smooth", str(peer.frames), speed.cm(peer_smooth), f"{peer.fps:.2f}",
+                  "0", "-", "1.00"])
     for lever in args.lever or ["preset", "sdf", "loops", "sdf+loops"]:
         cfg = build_config(base, overrides=extra + LEVERS[lever] + args.sets)
         r = speed.run_neural(lever, seq, cfg, out / "runs", cfg_eval, mesh=False)

@@ -26,6 +26,7 @@ from slamcore.config.sections import (
     RealtimeConfig,
     RenderConfig,
     SlamConfig,
+    SmoothingConfig,
     SystemConfig,
     TrackingConfig,
 )
@@ -44,7 +45,8 @@ from slamcore.config.serialize import (
 __all__ = [
     "DECODER_PRESETS", "PRESETS", "SINGLE_ACTIVATIONS", "THESIS_RULE", "DecoderConfig",
     "EncodingConfig", "EvalConfig", "FieldConfig", "LoopConfig", "LossConfig", "MappingConfig", "MeshConfig",
-    "RealtimeConfig", "RenderConfig", "SlamConfig", "SystemConfig", "TrackingConfig",
+    "RealtimeConfig", "RenderConfig", "SlamConfig", "SmoothingConfig", "SystemConfig",
+    "TrackingConfig",
     "apply_overrides", "build_config", "config_changes", "decoder_preset", "drop_retired", "from_dict",
     "from_json", "load_toml", "merge", "preset", "to_dict", "to_json", "validate",
 ]

@@ -17,6 +17,7 @@ from slamcore.config.sections import (
     RealtimeConfig,
     RenderConfig,
     SlamConfig,
+    SmoothingConfig,
     TrackingConfig,
 )
 from slamcore.errors import ConfigError
@@ -113,9 +114,10 @@ def realtime() -> SlamConfig:
     odometry against the previous frame (the front end), checked by one neural loss evaluation
     (the lost-frame test); the field maps with an 8-level 2^14 hash grid in short steps (3
     iterations of 512 rays) without the smoothness patch; Replica-like weights; each keyframe
-    keeps half its pixels as rays (Co-SLAM keeps 5 % of a full-size frame), and 1000
-    refinement iterations fit them after the last frame, outside the live loop (measurements:
-    README "Why the presets are set so")."""
+    keeps half its pixels as rays (Co-SLAM keeps 5 % of a full-size frame), 1000 refinement
+    iterations fit them after the last frame, outside the live loop, and the trajectory is
+    smoothed under a constant-velocity motion prior after that (measurements: README "Why the
+    presets are set so" and "Drift: smoothing the trajectory")."""
     base = synthetic()
     enc = dataclasses.replace(base.field.encoding, n_levels=8, log2_table_size=14)
     return dataclasses.replace(
@@ -130,6 +132,7 @@ def realtime() -> SlamConfig:
                                     n_rays=512, min_current_rays=64, keyframe_ray_fraction=0.5,
                                     final_iterations=1000),
         realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
+        smoothing=SmoothingConfig(enabled=True),
     )
 
 

@@ -230,6 +230,17 @@ class LoopConfig:
 
 
 @dataclass(frozen=True)
+class SmoothingConfig:
+    """The trajectory smoother after the final refinement (slam/smoothing.py): the camera
+    centres as the most probable path under a constant-velocity motion prior (white-noise
+    acceleration). Rotations are kept. Convention: metres and seconds."""
+
+    enabled: bool = False
+    position_sigma: float = setting(0.003, gt=0)  # noise of one frame's estimated centre (m)
+    acceleration_sigma: float = setting(1.0, gt=0)  # the prior's acceleration (m/s^2)
+
+
+@dataclass(frozen=True)
 class MeshConfig:
     """Marching cubes. Convention: `voxel_size` in metres."""
 
@@ -330,6 +341,7 @@ class SlamConfig:
     tracking: TrackingConfig = dataclasses.field(default_factory=TrackingConfig)
     mapping: MappingConfig = dataclasses.field(default_factory=MappingConfig)
     loops: LoopConfig = dataclasses.field(default_factory=LoopConfig)
+    smoothing: SmoothingConfig = dataclasses.field(default_factory=SmoothingConfig)
     mesh: MeshConfig = dataclasses.field(default_factory=MeshConfig)
     eval: EvalConfig = dataclasses.field(default_factory=EvalConfig)
     realtime: RealtimeConfig = dataclasses.field(default_factory=RealtimeConfig)

@@ -36,6 +36,15 @@ class PoseGraph:
         ref = torch.tensor(self.ref, dtype=torch.long, device=kf_poses.device)
         return kf_poses[ref] @ torch.stack(self.rel)
 
+    def set_poses(self, kf_poses: Tensor, poses: Tensor) -> None:
+        """Give every frame the absolute pose in `poses` (N, 4, 4), kept relative to its
+        reference keyframe, whose pose `kf_poses` stays as it is."""
+        if len(poses) != len(self.rel):
+            raise ValueError(f"{len(poses)} poses for {len(self.rel)} frames")
+        ref = torch.tensor(self.ref, dtype=torch.long, device=kf_poses.device)
+        rel = torch.linalg.inv(kf_poses[ref]) @ poses.to(kf_poses)
+        self.rel = [r.detach() for r in rel.unbind(0)]
+
     def last(self, kf_poses: Tensor, k: int = 1) -> Tensor | None:
         """Absolute pose of the k-th last frame, or None."""
         if len(self.rel) < k:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from dataclasses import field as dc_field
 from enum import Enum
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -26,6 +27,7 @@ from slamcore.slam.motion_prior import GroundPrior, GroundReference, ground_refe
 from slamcore.slam.objective import Objective
 from slamcore.slam.pose import constant_velocity
 from slamcore.slam.posegraph import PoseGraph
+from slamcore.slam.smoothing import smooth_trajectory
 from slamcore.slam.smoothness import SmoothnessTerm
 from slamcore.slam.tracker import Tracker, TrackResult
 
@@ -239,6 +241,24 @@ class SlamSystem:
     def trajectory(self) -> tuple[list[float], Tensor]:
         """Timestamps and current c2w estimates of every processed frame. Shape: (N, 4, 4)."""
         return self.graph.timestamps, self.graph.poses(self.keyframes.poses).detach()
+
+    def smooth_trajectory(self) -> float | None:
+        """Move every frame's camera centre to the smoother's (`cfg.smoothing`,
+        slam/smoothing.py); the keyframes the map was fitted with keep their poses. Returns
+        the largest move (m), or None when the timestamps do not increase strictly."""
+        timestamps, poses = self.trajectory()
+        if len(timestamps) < 3:
+            return 0.0
+        estimated = poses.cpu().double().numpy()
+        try:
+            smoothed = smooth_trajectory(np.asarray(timestamps, dtype=np.float64), estimated,
+                                         self.cfg.smoothing)
+        except ValueError as exc:
+            log.warning("trajectory not smoothed: %s", exc)
+            return None
+        self.graph.set_poses(self.keyframes.poses, torch.from_numpy(smoothed))
+        moves = np.linalg.norm(smoothed[:, :3, 3] - estimated[:, :3, 3], axis=1)
+        return float(moves.max()) if len(moves) else 0.0
 
     def state(self, keyframe_rays: bool = True) -> dict[str, object]:
         """Everything needed to resume exactly (tensors, plain numbers; weights_only-safe);

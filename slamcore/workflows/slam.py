@@ -115,6 +115,10 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
 
 def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: LoopState,
             device: torch.device, mode: Mode) -> list[Path]:
+    if system.cfg.smoothing.enabled and mode != Mode.MAP:  # MAP's poses are given, not estimated
+        moved = system.smooth_trajectory()
+        if moved is not None:
+            log.info("trajectory smoothed: camera centres moved by at most %.1f mm", 1e3 * moved)
     out = outputs_folder(run, mode)
     written: list[Path] = []
     if mode == Mode.TRACK:  # the field is the map's, unchanged; record what tracked with it

@@ -21,6 +21,7 @@ from slamcore.eval.protocol import MeshOrigin, read_origin
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.slam.keyframes import KeyframeStore
+from slamcore.slam.smoothing import smooth_trajectory
 from slamcore.workflows.inputs import suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.progress import ProgressEvent
@@ -252,6 +253,27 @@ def test_the_poses_before_the_refinement_are_kept_beside_the_refined_ones(
     run_job(SlamJob(tiny_sequence, run, _cfg(overrides=["system.threads=1"]), "slam",
                     force=True, allow_changes=True))
     assert not (run / "poses_before_refinement.tum").exists()
+
+
+def test_smoothing_moves_only_the_frame_centres_and_resumes_exactly(tiny_sequence: Path,
+                                                                   tmp_path: Path) -> None:
+    base = ["system.threads=1", "mapping.final_iterations=0"]
+    cfg = _cfg(overrides=[*base, "smoothing.enabled=true"])
+    plain = run_job(SlamJob(tiny_sequence, tmp_path / "plain", _cfg(overrides=base), "slam"))
+    smooth = run_job(SlamJob(tiny_sequence, tmp_path / "smooth", cfg, "slam"))
+    raw, out = read_tum(plain.run / "poses.tum"), read_tum(smooth.run / "poses.tum")
+    # the frame loop is the same; the smoother then moves the centres, not the rotations
+    expected = smooth_trajectory(raw.timestamps, raw.poses, cfg.smoothing)
+    np.testing.assert_allclose(out.poses[:, :3, 3], expected[:, :3, 3], atol=1e-6)
+    np.testing.assert_allclose(out.poses[:, :3, :3], raw.poses[:, :3, :3], atol=1e-6)
+    assert np.abs(out.poses[:, :3, 3] - raw.poses[:, :3, 3]).max() > 1e-4
+    # the map keeps the keyframe poses it was fitted with
+    with np.load(smooth.run / "keyframes.npz") as a, np.load(plain.run / "keyframes.npz") as b:
+        np.testing.assert_array_equal(a["poses"], b["poses"])
+    part = tmp_path / "part"
+    assert not run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=7)).finished
+    assert run_job(SlamJob(tiny_sequence, part, cfg, "slam")).finished
+    np.testing.assert_array_equal(read_tum(part / "poses.tum").poses, out.poses)
 
 
 def test_resume_with_the_open3d_front_end_is_bit_identical(tiny_sequence: Path,
