@@ -125,13 +125,18 @@ def _report(summary: SlamSummary) -> None:
     out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
               f"({summary.fps:.2f} fps on {literal(summary.device)}{_after_first(summary)}), "
               f"lost {summary.lost}, skipped {summary.skipped}{dropped}", highlight=False)
-    before = summary.ate_before_refine_m
-    if summary.refine_s > 0 and before is not None:
-        out.print(f"ATE RMSE {before * 100:.2f} cm before the final refinement (after the "
+    before, moved = summary.ate_before_refine_m, summary.smoothed_max_m
+    stages = [name for name, done in (("the final refinement", summary.refine_s > 0),
+                                      ("the smoothing", moved is not None)) if done]
+    if stages and before is not None:
+        out.print(f"ATE RMSE {before * 100:.2f} cm before {' and '.join(stages)} (after the "
                   "last frame)", highlight=False)
     if summary.ate_rmse_m is not None:
-        when = " after the final refinement" if summary.refine_s > 0 else ""
+        when = f" after {' and '.join(stages)}" if stages else ""
         out.print(f"ATE RMSE {summary.ate_rmse_m * 100:.2f} cm{when}", highlight=False)
+    if moved is not None:
+        out.print(f"trajectory smoothed: camera centres moved by at most {moved * 1000:.1f} mm "
+                  "(--set smoothing.enabled=false keeps the estimate)", highlight=False)
     if summary.refine_s > 0:
         resumed = (f" (resumed at iteration {summary.refine_resumed_at} of "
                    f"{summary.refine_total})" if summary.refine_resumed_at else "")

@@ -53,3 +53,6 @@ class SlamSummary:
     refine_done: int = 0  # final-refinement iterations done (saved, when interrupted)
     refine_total: int = 0  # final-refinement iterations in all (0: none)
     refine_resumed_at: int = 0  # the iteration this job resumed the refinement at (0: start)
+    #: The smoother's largest move of a camera centre (m); None when the trajectory was not
+    #: smoothed (`smoothing.enabled` off, MAP mode, or not finished).
+    smoothed_max_m: float | None = None

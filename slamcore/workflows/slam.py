@@ -113,12 +113,16 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
     return run, manifest
 
 
+def _smooth(system: SlamSystem, mode: Mode) -> float | None:
+    """The trajectory smoother (`smoothing.enabled`) on the estimated poses (not MAP's, which
+    are given); the largest move of a camera centre (m), or None when it did not run."""
+    if not system.cfg.smoothing.enabled or mode == Mode.MAP:
+        return None
+    return system.smooth_trajectory()
+
+
 def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: LoopState,
             device: torch.device, mode: Mode) -> list[Path]:
-    if system.cfg.smoothing.enabled and mode != Mode.MAP:  # MAP's poses are given, not estimated
-        moved = system.smooth_trajectory()
-        if moved is not None:
-            log.info("trajectory smoothed: camera centres moved by at most %.1f mm", 1e3 * moved)
     out = outputs_folder(run, mode)
     written: list[Path] = []
     if mode == Mode.TRACK:  # the field is the map's, unchanged; record what tracked with it
@@ -225,6 +229,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     frames_traj = trajectory_of(system)  # the frame loop's poses, before any refinement
     ate_frames = trajectory_ate(frames_traj, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
+    smoothed: float | None = None
     before: list[Path] = []
     if finished:
         if not manifest.progress.finished or job.force:
@@ -233,6 +238,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
+            smoothed = _smooth(system, Mode(job.mode))
             written = [*before, *_finish(run, manifest, system, loop, device, Mode(job.mode))]
         else:
             written = [*written, *before, *refined.written]
@@ -247,7 +253,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
                        ate_before_refine_m=None if np.isnan(ate_frames) else ate_frames,
                        saved_frames=loop.saved, refine_interrupted=not refined.finished,
                        refine_done=refined.done, refine_total=refined.total,
-                       refine_resumed_at=refined.resumed_at)
+                       refine_resumed_at=refined.resumed_at, smoothed_max_m=smoothed)
 
 
 def run_config(run_dir: Path, overrides: list[str]) -> SlamConfig:

@@ -37,7 +37,7 @@ def test_user_paths_with_brackets_are_printed_verbatim(tmp_path: Path) -> None:
 def test_run_phases_ates_default_folder_and_a_finished_run(tiny_sequence: Path,
                                                           tmp_path: Path) -> None:
     args = ("run", str(tiny_sequence), "--preset", "tiny", "--set",
-            "mapping.final_iterations=20")
+            "mapping.final_iterations=20", "--set", "smoothing.enabled=true")
     first = slam(*args, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     run = tmp_path / "slam-out" / "warehouse" / "tiny-relu"
@@ -50,7 +50,9 @@ def test_run_phases_ates_default_folder_and_a_finished_run(tiny_sequence: Path,
     assert "refine 20/20" in err
     assert "ATE so far" in err  # the bar's running ATE says what it is
     out = _flat(first.stdout)
-    assert "cm before the final refinement" in out and "cm after the final refinement" in out
+    assert "cm before the final refinement and the smoothing (after the last frame)" in out
+    assert "cm after the final refinement and the smoothing" in out
+    assert "trajectory smoothed: camera centres moved by at most" in out
     # a finished run: reported, nothing rewritten
     stamps = {p.name: p.stat().st_mtime_ns for p in run.iterdir()}
     again = slam(*args, cwd=tmp_path)
