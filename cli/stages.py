@@ -101,6 +101,24 @@ def _after_first(summary: SlamSummary) -> str:
             f"{summary.first_frame_s:.1f} s")
 
 
+def _report_ates(summary: SlamSummary) -> None:
+    """The ATE after the last frame, after the final refinement and after the smoothing,
+    for the stages that ran."""
+    refined, smoothed = summary.refine_s > 0, summary.smoothed_max_m is not None
+    first = "the final refinement" if refined else "the smoothing"
+    lines = []
+    if (refined or smoothed) and summary.ate_before_refine_m is not None:
+        lines.append((summary.ate_before_refine_m, f" before {first} (after the last frame)"))
+    if refined and smoothed and summary.ate_before_smoothing_m is not None:
+        lines.append((summary.ate_before_smoothing_m,
+                      " after the final refinement, before the smoothing"))
+    if summary.ate_rmse_m is not None:
+        last = " after the smoothing" if smoothed else " after the final refinement"
+        lines.append((summary.ate_rmse_m, last if refined or smoothed else ""))
+    for value, when in lines:
+        out.print(f"ATE RMSE {value * 100:.2f} cm{when}", highlight=False)
+
+
 def _report(summary: SlamSummary) -> None:
     run = literal(summary.run)
     if summary.already_complete:
@@ -125,15 +143,8 @@ def _report(summary: SlamSummary) -> None:
     out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
               f"({summary.fps:.2f} fps on {literal(summary.device)}{_after_first(summary)}), "
               f"lost {summary.lost}, skipped {summary.skipped}{dropped}", highlight=False)
-    before, moved = summary.ate_before_refine_m, summary.smoothed_max_m
-    stages = [name for name, done in (("the final refinement", summary.refine_s > 0),
-                                      ("the smoothing", moved is not None)) if done]
-    if stages and before is not None:
-        out.print(f"ATE RMSE {before * 100:.2f} cm before {' and '.join(stages)} (after the "
-                  "last frame)", highlight=False)
-    if summary.ate_rmse_m is not None:
-        when = f" after {' and '.join(stages)}" if stages else ""
-        out.print(f"ATE RMSE {summary.ate_rmse_m * 100:.2f} cm{when}", highlight=False)
+    _report_ates(summary)
+    moved = summary.smoothed_max_m
     if moved is not None:
         out.print(f"trajectory smoothed: camera centres moved by at most {moved * 1000:.1f} mm "
                   "(--set smoothing.enabled=false keeps the estimate)", highlight=False)

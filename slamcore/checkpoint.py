@@ -163,7 +163,7 @@ class RunFolder:
 #: (dotted keys, or section prefixes ending in ".").
 SAFE_ON_RESUME: tuple[str, ...] = ("system.device", "system.threads", "system.checkpoint_every",
                                    "system.refine_checkpoint_s", "system.background_writes",
-                                   "mesh.", "eval.")
+                                   "mesh.", "eval.", "smoothing.")
 
 
 def _safe(key: str) -> bool:

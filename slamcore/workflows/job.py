@@ -56,3 +56,4 @@ class SlamSummary:
     #: The smoother's largest move of a camera centre (m); None when the trajectory was not
     #: smoothed (`smoothing.enabled` off, MAP mode, or not finished).
     smoothed_max_m: float | None = None
+    ate_before_smoothing_m: float | None = None  # ATE of the poses the smoother started from

@@ -229,7 +229,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     frames_traj = trajectory_of(system)  # the frame loop's poses, before any refinement
     ate_frames = trajectory_ate(frames_traj, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
-    smoothed: float | None = None
+    smoothed, ate_unsmoothed = None, float("nan")
     before: list[Path] = []
     if finished:
         if not manifest.progress.finished or job.force:
@@ -238,6 +238,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
+            if system.cfg.smoothing.enabled:
+                ate_unsmoothed = trajectory_ate(trajectory_of(system), seq)
             smoothed = _smooth(system, Mode(job.mode))
             written = [*before, *_finish(run, manifest, system, loop, device, Mode(job.mode))]
         else:
@@ -253,7 +255,9 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
                        ate_before_refine_m=None if np.isnan(ate_frames) else ate_frames,
                        saved_frames=loop.saved, refine_interrupted=not refined.finished,
                        refine_done=refined.done, refine_total=refined.total,
-                       refine_resumed_at=refined.resumed_at, smoothed_max_m=smoothed)
+                       refine_resumed_at=refined.resumed_at, smoothed_max_m=smoothed,
+                       ate_before_smoothing_m=None if smoothed is None or np.isnan(ate_unsmoothed)
+                       else ate_unsmoothed)
 
 
 def run_config(run_dir: Path, overrides: list[str]) -> SlamConfig:

@@ -50,8 +50,9 @@ def test_run_phases_ates_default_folder_and_a_finished_run(tiny_sequence: Path,
     assert "refine 20/20" in err
     assert "ATE so far" in err  # the bar's running ATE says what it is
     out = _flat(first.stdout)
-    assert "cm before the final refinement and the smoothing (after the last frame)" in out
-    assert "cm after the final refinement and the smoothing" in out
+    assert "cm before the final refinement (after the last frame)" in out
+    assert "cm after the final refinement, before the smoothing" in out
+    assert "cm after the smoothing" in out
     assert "trajectory smoothed: camera centres moved by at most" in out
     # a finished run: reported, nothing rewritten
     stamps = {p.name: p.stat().st_mtime_ns for p in run.iterdir()}

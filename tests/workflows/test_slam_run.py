@@ -270,10 +270,14 @@ def test_smoothing_moves_only_the_frame_centres_and_resumes_exactly(tiny_sequenc
     # the map keeps the keyframe poses it was fitted with
     with np.load(smooth.run / "keyframes.npz") as a, np.load(plain.run / "keyframes.npz") as b:
         np.testing.assert_array_equal(a["poses"], b["poses"])
+    # it runs once the frames are done, so switching it on for a resume is safe (recorded)
     part = tmp_path / "part"
-    assert not run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=7)).finished
+    assert not run_job(SlamJob(tiny_sequence, part, _cfg(overrides=base), "slam",
+                               stop_after=7)).finished
     assert run_job(SlamJob(tiny_sequence, part, cfg, "slam")).finished
     np.testing.assert_array_equal(read_tum(part / "poses.tum").poses, out.poses)
+    resumes = json.loads((part / "manifest.json").read_text())["resumes"]
+    assert [r["changes"] for r in resumes] == [{"smoothing.enabled": [False, True]}]
 
 
 def test_resume_with_the_open3d_front_end_is_bit_identical(tiny_sequence: Path,
