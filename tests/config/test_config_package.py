@@ -48,6 +48,11 @@ def test_preset_values_follow_the_design() -> None:
     # front end's guess) and leaves optim_cur off, both measured
     assert tum.tracking.method == "render" and tum.tracking.frontend == "open3d"
     assert not tum.mapping.optimise_current
+    # README "Drift: smoothing the trajectory": the realtime presets smooth the trajectory,
+    # the presets that follow Co-SLAM (which does not) leave it as estimated
+    assert all(preset(n).smoothing.enabled for n in ("realtime", "realtime-tum", "quick"))
+    assert not any(preset(n).smoothing.enabled
+                   for n in ("tum", "replica", "scannet", "synthetic"))
 
 
 def test_scannet_preset_is_coslams_scannet_config() -> None:
