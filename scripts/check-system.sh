@@ -4,7 +4,11 @@
 slam_missing_libusb() {
   [ "$(uname -s)" = "Linux" ] || return 1
   if command -v ldconfig >/dev/null 2>&1; then
-    ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"
+    # the whole cache is read first: a `| grep -q` would stop at an early match and let
+    # ldconfig die of SIGPIPE, which fails the pipeline under `set -o pipefail` (.ci/run)
+    local cache
+    cache="$(ldconfig -p 2>/dev/null || true)"
+    case "$cache" in *libusb-1.0.so.0*) return 1 ;; *) return 0 ;; esac
   else
     ! ls /usr/lib/*/libusb-1.0.so.0 /usr/lib/libusb-1.0.so.0 /lib/*/libusb-1.0.so.0 >/dev/null 2>&1
   fi

@@ -42,3 +42,18 @@ def test_present_libusb_passes_the_check(tmp_path: Path) -> None:
     proc = subprocess.run(["bash", "-c", f". {ROOT / 'scripts' / 'check-system.sh'}; echo ok"],
                           capture_output=True, text=True, env=env, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
+def test_present_libusb_passes_under_pipefail_with_a_long_cache(tmp_path: Path) -> None:
+    """`.ci/run` sources the check with `set -o pipefail`: a `grep -q` that stops reading at
+    an early match made `ldconfig` die of SIGPIPE there, and the check failed at random."""
+    lines = "libusb-1.0.so.0 (libc6,x86-64) => /lib\n" + "libother.so.1 => /x\n" * 20000
+    bin_dir = tmp_path / "bin"
+    path = _fake_bin(bin_dir, "")
+    (bin_dir / "cache.txt").write_text(lines)
+    (bin_dir / "ldconfig").write_text(f"#!/bin/sh\ncat '{bin_dir / 'cache.txt'}'\n")
+    script = f"set -euo pipefail; . {ROOT / 'scripts' / 'check-system.sh'}; echo ok"
+    for _ in range(5):
+        proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True,
+                              env={**os.environ, "PATH": path}, timeout=60)
+        assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
