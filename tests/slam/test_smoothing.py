@@ -3,15 +3,22 @@ path, the paths it must leave alone, the noise it removes, and the pose graph it
 
 from __future__ import annotations
 
+import dataclasses
+import logging
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 
-from slamcore.config import SmoothingConfig
+from slamcore.config import SmoothingConfig, build_config
 from slamcore.errors import ConfigError
 from slamcore.geometry.lie import so3_exp
+from slamcore.slam.frames import FrameTensors
 from slamcore.slam.posegraph import PoseGraph
 from slamcore.slam.smoothing import acceleration_operator, smooth_positions, smooth_trajectory
+from slamcore.slam.system import Mode
+from tests.slam.fitted import tiny_system
 
 
 def _poses(n: int, seed: int) -> torch.Tensor:
@@ -80,3 +87,19 @@ def test_the_pose_graph_takes_new_frame_poses_and_keeps_its_keyframes() -> None:
     assert graph.ref == [0, 0, 0, 1, 1, 1]
     with pytest.raises(ValueError, match="5 poses for 6 frames"):
         graph.set_poses(kf, moved[:5])
+
+
+def test_a_system_with_repeated_timestamps_keeps_its_poses_and_says_so(
+        tiny_sequence: Path, caplog: pytest.LogCaptureFixture) -> None:
+    cfg = build_config("tiny", overrides=["smoothing.enabled=true", "mapping.first_iterations=0"])
+    system, seq = tiny_system(cfg, tiny_sequence, Mode.MAP)
+    assert seq.gt_poses is not None
+    for i in range(4):  # a source that stamps two frames alike
+        frame = dataclasses.replace(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
+                                    timestamp=float(i // 2))
+        system.process(frame, torch.from_numpy(seq.gt_poses[i]).float())
+    before = system.trajectory()[1].clone()
+    with caplog.at_level(logging.WARNING):
+        assert system.smooth_trajectory() is None
+    assert "trajectory not smoothed: timestamps must increase strictly" in caplog.text
+    torch.testing.assert_close(system.trajectory()[1], before, atol=0, rtol=0)
