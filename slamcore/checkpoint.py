@@ -102,6 +102,8 @@ class RunFolder:
     #: The frame loop's poses, before the final refinement moved the keyframes (runs whose
     #: refinement refines poses).
     BEFORE_REFINEMENT = "poses_before_refinement.tum"
+    #: The poses before the trajectory smoother moved the camera centres (`smoothing.enabled`).
+    BEFORE_SMOOTHING = "poses_before_smoothing.tum"
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)

@@ -85,16 +85,23 @@ def trajectory_of(system: SlamSystem) -> Trajectory | None:
     return Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
 
 
-def save_poses_before_refinement(out: RunFolder, system: SlamSystem,
-                                 traj: Trajectory | None) -> list[Path]:
-    """The frame loop's poses `traj` (`trajectory_of(system)` before the refinement), kept
-    beside poses.tum when the final refinement is about to move the keyframes (so the ATE
-    before it can be checked with evo); removed otherwise."""
-    path = out.file(RunFolder.BEFORE_REFINEMENT)
-    if traj is None or not system.refines_poses:
+def save_stage_poses(out: RunFolder, name: str, traj: Trajectory | None) -> list[Path]:
+    """`traj`, the poses before a stage that moves them, as `name` beside poses.tum (so the
+    ATE `slam run` prints before that stage can be checked with evo); with None, the file
+    of an earlier run is removed, since it would describe another run."""
+    path = out.file(name)
+    if traj is None:
         path.unlink(missing_ok=True)
         return []
     return [write_tum(path, traj)]
+
+
+def save_poses_before_refinement(out: RunFolder, system: SlamSystem,
+                                 traj: Trajectory | None) -> list[Path]:
+    """The frame loop's poses `traj` (`trajectory_of(system)` before the refinement), kept
+    when the final refinement is about to move the keyframes; removed otherwise."""
+    return save_stage_poses(out, RunFolder.BEFORE_REFINEMENT,
+                            traj if system.refines_poses else None)
 
 
 def ray_chunk_name(first: int) -> str:

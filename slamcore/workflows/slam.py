@@ -12,7 +12,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Sequence as Seq
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,7 @@ from slamcore.workflows.loop_state import (
     restore_loop,
     save_checkpoint,
     save_poses_before_refinement,
+    save_stage_poses,
     trajectory_of,
 )
 from slamcore.workflows.observers import FrameObserver, Observers
@@ -113,12 +114,24 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
     return run, manifest
 
 
-def _smooth(system: SlamSystem, mode: Mode) -> float | None:
+@dataclass(frozen=True)
+class SmoothOutcome:
+    """What the trajectory smoother did: the largest move of a camera centre (m; None when it
+    did not run), the ATE of the poses it started from, and the file that keeps them."""
+
+    moved_m: float | None = None
+    ate_before_m: float = math.nan
+    written: tuple[Path, ...] = ()
+
+
+def _smooth(system: SlamSystem, mode: Mode, out: RunFolder, seq: Sequence) -> SmoothOutcome:
     """The trajectory smoother (`smoothing.enabled`) on the estimated poses (not MAP's, which
-    are given); the largest move of a camera centre (m), or None when it did not run."""
-    if not system.cfg.smoothing.enabled or mode == Mode.MAP:
-        return None
-    return system.smooth_trajectory()
+    are given), the poses before it kept as poses_before_smoothing.tum."""
+    traj = trajectory_of(system) if system.cfg.smoothing.enabled and mode != Mode.MAP else None
+    moved = system.smooth_trajectory() if traj is not None else None
+    written = save_stage_poses(out, RunFolder.BEFORE_SMOOTHING,
+                               traj if moved is not None else None)
+    return SmoothOutcome(moved, trajectory_ate(traj, seq), tuple(written))
 
 
 def _finish(run: RunFolder, manifest: Manifest, system: SlamSystem, loop: LoopState,
@@ -229,7 +242,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     frames_traj = trajectory_of(system)  # the frame loop's poses, before any refinement
     ate_frames = trajectory_ate(frames_traj, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
-    smoothed, ate_unsmoothed = None, float("nan")
+    smoothed = SmoothOutcome()
     before: list[Path] = []
     if finished:
         if not manifest.progress.finished or job.force:
@@ -238,10 +251,9 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
-            if system.cfg.smoothing.enabled:
-                ate_unsmoothed = trajectory_ate(trajectory_of(system), seq)
-            smoothed = _smooth(system, Mode(job.mode))
-            written = [*before, *_finish(run, manifest, system, loop, device, Mode(job.mode))]
+            smoothed = _smooth(system, Mode(job.mode), outputs_folder(run, Mode(job.mode)), seq)
+            written = [*before, *smoothed.written,
+                       *_finish(run, manifest, system, loop, device, Mode(job.mode))]
         else:
             written = [*written, *before, *refined.written]
     done = finished and refined.finished
@@ -255,9 +267,9 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
                        ate_before_refine_m=None if np.isnan(ate_frames) else ate_frames,
                        saved_frames=loop.saved, refine_interrupted=not refined.finished,
                        refine_done=refined.done, refine_total=refined.total,
-                       refine_resumed_at=refined.resumed_at, smoothed_max_m=smoothed,
-                       ate_before_smoothing_m=None if smoothed is None or np.isnan(ate_unsmoothed)
-                       else ate_unsmoothed)
+                       refine_resumed_at=refined.resumed_at, smoothed_max_m=smoothed.moved_m,
+                       ate_before_smoothing_m=None if np.isnan(smoothed.ate_before_m)
+                       else smoothed.ate_before_m)
 
 
 def run_config(run_dir: Path, overrides: list[str]) -> SlamConfig:

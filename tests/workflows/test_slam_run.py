@@ -267,6 +267,17 @@ def test_smoothing_moves_only_the_frame_centres_and_resumes_exactly(tiny_sequenc
     np.testing.assert_allclose(out.poses[:, :3, 3], expected[:, :3, 3], atol=1e-6)
     np.testing.assert_allclose(out.poses[:, :3, :3], raw.poses[:, :3, :3], atol=1e-6)
     assert np.abs(out.poses[:, :3, 3] - raw.poses[:, :3, 3]).max() > 1e-4
+    # the poses it started from are kept, and the ATE printed before it is theirs
+    kept = read_tum(smooth.run / "poses_before_smoothing.tum")
+    np.testing.assert_allclose(kept.poses, raw.poses, atol=1e-6)
+    seq = Sequence(tiny_sequence)
+    assert seq.gt_poses is not None
+    gt = Trajectory(seq.timestamps, seq.gt_poses)
+    assert smooth.ate_before_smoothing_m == pytest.approx(ate(gt, kept).rmse, rel=1e-5)
+    assert smooth.ate_rmse_m == pytest.approx(ate(gt, out).rmse, rel=1e-5)
+    assert smooth.smoothed_max_m == pytest.approx(
+        np.linalg.norm(out.poses[:, :3, 3] - kept.poses[:, :3, 3], axis=1).max(), abs=1e-6)
+    assert not (plain.run / "poses_before_smoothing.tum").exists()
     # the map keeps the keyframe poses it was fitted with
     with np.load(smooth.run / "keyframes.npz") as a, np.load(plain.run / "keyframes.npz") as b:
         np.testing.assert_array_equal(a["poses"], b["poses"])
