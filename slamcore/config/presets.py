@@ -37,8 +37,9 @@ def replica() -> SlamConfig:
 def tum() -> SlamConfig:
     """Co-SLAM's TUM settings (DESIGN.md section 5, bracketed values), tracking from an Open3D
     hybrid-odometry initial guess (the `realtime-tum` front end) instead of constant velocity
-    alone, and without Co-SLAM's optim_cur (measurements: README "Why the presets are set
-    so")."""
+    alone, without Co-SLAM's optim_cur, and keeping the tracking iterate of lowest loss
+    where Co-SLAM's TUM config keeps the last (measurements: README "Why the presets are set
+    so" and "Design notes")."""
     base = SlamConfig()
     return dataclasses.replace(
         base,

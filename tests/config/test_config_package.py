@@ -48,6 +48,9 @@ def test_preset_values_follow_the_design() -> None:
     # front end's guess) and leaves optim_cur off, both measured
     assert tum.tracking.method == "render" and tum.tracking.frontend == "open3d"
     assert not tum.mapping.optimise_current
+    # README "Design notes": the lowest-loss tracking iterate, where Co-SLAM's TUM config
+    # takes the last one (measured worse on both TUM clips)
+    assert tum.tracking.keep_best
     # README "Drift: smoothing the trajectory": the realtime presets smooth the trajectory,
     # the presets that follow Co-SLAM (which does not) leave it as estimated
     assert all(preset(n).smoothing.enabled for n in ("realtime", "realtime-tum", "quick"))
