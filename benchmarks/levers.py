@@ -27,7 +27,7 @@ from pathlib import Path
 from slamcore.config import SmoothingConfig, build_config
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
-from slamcore.formats.trajectory import Trajectory, read_tum
+from slamcore.formats.trajectory import read_tum
 from slamcore.slam.smoothing import smooth_trajectory
 from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
 
@@ -57,8 +57,7 @@ def smoothed_ate(seq: Path, poses: Path, cfg: SmoothingConfig) -> float | None:
     gt, traj = Sequence(seq).gt_trajectory(), read_tum(poses)
     if gt is None:
         return None
-    return ate(gt, Trajectory(traj.timestamps, smooth_trajectory(traj.timestamps, traj.poses,
-                                                                 cfg))).rmse
+    return ate(gt, smooth_trajectory(traj, cfg)).rmse
 
 
 def main(argv: list[str] | None = None) -> int:

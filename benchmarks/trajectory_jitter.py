@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from slamcore.config import SmoothingConfig
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum
-from slamcore.slam.smoothing import smooth_positions
+from slamcore.slam.smoothing import smooth_trajectory
 
 STEPS = (1, 2, 4, 8, 16)
 
@@ -50,9 +51,8 @@ def report(gt: Trajectory, est: Trajectory, sigma: float, accels: list[float]) -
     res = ate(gt, est)
     smoothed = []
     for a in accels:
-        poses = est.poses.copy()
-        poses[:, :3, 3] = smooth_positions(est.timestamps, poses[:, :3, 3], sigma, a)
-        smoothed.append(f"{a:g} m/s^2 {100 * ate(gt, Trajectory(est.timestamps, poses)).rmse:.3f}")
+        cfg = SmoothingConfig(enabled=True, position_sigma=sigma, acceleration_sigma=a)
+        smoothed.append(f"{a:g} m/s^2 {100 * ate(gt, smooth_trajectory(est, cfg)).rmse:.3f}")
     steps = step_errors(res.aligned_positions, res.gt_positions)
     return [f"  ATE RMSE {100 * res.rmse:.3f} cm over {len(res.errors)} frames",
             f"  second difference of the centres: estimate {1000 * second_difference(res.aligned_positions):.2f} mm, "

@@ -23,6 +23,7 @@ from scipy.sparse.linalg import spsolve
 
 from slamcore.config import SmoothingConfig
 from slamcore.config.checks import check_section
+from slamcore.formats.trajectory import Trajectory
 
 
 def acceleration_operator(timestamps: NDArray[np.float64]) -> sp.csr_matrix:
@@ -54,11 +55,10 @@ def smooth_positions(timestamps: NDArray[np.float64], centres: NDArray[np.float6
     return np.asarray(spsolve(system, c), dtype=np.float64).reshape(c.shape)
 
 
-def smooth_trajectory(timestamps: NDArray[np.float64], poses: NDArray[np.float64],
-                      cfg: SmoothingConfig) -> NDArray[np.float64]:
-    """`poses` (N, 4, 4) with their centres replaced by `smooth_positions`'s."""
+def smooth_trajectory(traj: Trajectory, cfg: SmoothingConfig) -> Trajectory:
+    """`traj` with its camera centres replaced by `smooth_positions`'s (cfg's sigmas)."""
     check_section(cfg, "smoothing")
-    out = np.array(poses, dtype=np.float64, copy=True)
-    out[:, :3, 3] = smooth_positions(timestamps, out[:, :3, 3], cfg.position_sigma,
-                                     cfg.acceleration_sigma)
-    return out
+    poses = np.array(traj.poses, dtype=np.float64, copy=True)
+    poses[:, :3, 3] = smooth_positions(traj.timestamps, poses[:, :3, 3], cfg.position_sigma,
+                                       cfg.acceleration_sigma)
+    return Trajectory(traj.timestamps, poses)

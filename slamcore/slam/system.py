@@ -16,6 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from slamcore.config import SlamConfig
+from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.lie import nearest_rigid
 from slamcore.slam.frames import FrameTensors, sample_pixels
@@ -249,16 +250,15 @@ class SlamSystem:
         timestamps, poses = self.trajectory()
         if len(timestamps) < 3:
             return 0.0
-        estimated = poses.cpu().double().numpy()
+        estimated = Trajectory(np.asarray(timestamps, dtype=np.float64),
+                               poses.cpu().double().numpy())
         try:
-            smoothed = smooth_trajectory(np.asarray(timestamps, dtype=np.float64), estimated,
-                                         self.cfg.smoothing)
+            smoothed = smooth_trajectory(estimated, self.cfg.smoothing)
         except ValueError as exc:
             log.warning("trajectory not smoothed: %s", exc)
             return None
-        self.graph.set_poses(self.keyframes.poses, torch.from_numpy(smoothed))
-        moves = np.linalg.norm(smoothed[:, :3, 3] - estimated[:, :3, 3], axis=1)
-        return float(moves.max()) if len(moves) else 0.0
+        self.graph.set_poses(self.keyframes.poses, torch.from_numpy(smoothed.poses))
+        return float(np.linalg.norm(smoothed.positions - estimated.positions, axis=1).max())
 
     def state(self, keyframe_rays: bool = True) -> dict[str, object]:
         """Everything needed to resume exactly (tensors, plain numbers; weights_only-safe);

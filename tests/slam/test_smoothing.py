@@ -13,6 +13,7 @@ import torch
 
 from slamcore.config import SmoothingConfig, build_config
 from slamcore.errors import ConfigError
+from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.lie import so3_exp
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.posegraph import PoseGraph
@@ -62,16 +63,17 @@ def test_noise_is_removed_and_a_weak_prior_changes_nothing() -> None:
 
 def test_rotations_are_kept_and_short_or_unordered_paths_are_handled() -> None:
     poses = _poses(len(TIMES), 2).numpy()
-    out = smooth_trajectory(TIMES, poses, SmoothingConfig(enabled=True))
+    out = smooth_trajectory(Trajectory(TIMES, poses), SmoothingConfig(enabled=True)).poses
     np.testing.assert_array_equal(out[:, :3, :3], poses[:, :3, :3])
     np.testing.assert_array_equal(out[:, 3], poses[:, 3])
     assert not np.allclose(out[:, :3, 3], poses[:, :3, 3])
     two = poses[:2]
-    np.testing.assert_array_equal(smooth_trajectory(TIMES[:2], two, SmoothingConfig()), two)
+    np.testing.assert_array_equal(
+        smooth_trajectory(Trajectory(TIMES[:2], two), SmoothingConfig()).poses, two)
     with pytest.raises(ValueError, match="increase strictly"):
         acceleration_operator(np.array([0.0, 0.1, 0.1, 0.2]))
     with pytest.raises(ConfigError, match="smoothing.position_sigma"):
-        smooth_trajectory(TIMES, poses, SmoothingConfig(position_sigma=0.0))
+        smooth_trajectory(Trajectory(TIMES, poses), SmoothingConfig(position_sigma=0.0))
 
 
 def test_the_pose_graph_takes_new_frame_poses_and_keeps_its_keyframes() -> None:

@@ -263,7 +263,7 @@ def test_smoothing_moves_only_the_frame_centres_and_resumes_exactly(tiny_sequenc
     smooth = run_job(SlamJob(tiny_sequence, tmp_path / "smooth", cfg, "slam"))
     raw, out = read_tum(plain.run / "poses.tum"), read_tum(smooth.run / "poses.tum")
     # the frame loop is the same; the smoother then moves the centres, not the rotations
-    expected = smooth_trajectory(raw.timestamps, raw.poses, cfg.smoothing)
+    expected = smooth_trajectory(raw, cfg.smoothing).poses
     np.testing.assert_allclose(out.poses[:, :3, 3], expected[:, :3, 3], atol=1e-6)
     np.testing.assert_allclose(out.poses[:, :3, :3], raw.poses[:, :3, :3], atol=1e-6)
     assert np.abs(out.poses[:, :3, 3] - raw.poses[:, :3, 3]).max() > 1e-4
