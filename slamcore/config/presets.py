@@ -142,15 +142,18 @@ def realtime_tum() -> SlamConfig:
     intensity) odometry with 40, 20 and 10 iterations from the coarsest pyramid level to the
     finest, each keyframe keeps Co-SLAM's 5 % of its pixels as rays (more did not lower the
     TUM trajectories' error and widened fr1/xyz's spread), and the final refinement
-    (`realtime`'s 1000 iterations) bundle-adjusts the keyframes with 3x the pose learning
-    rate (measurements: README "Why the presets are set so" and "Drift")."""
+    bundle-adjusts the keyframes with 3x the pose learning rate, a pose step after every one
+    of its 500 iterations and the pose rate falling with the field's (the same accuracy as
+    `realtime`'s 1000 iterations with a pose step every 5, in half the time; measurements:
+    README "Why the presets are set so" and "Drift")."""
     base = realtime()
     return dataclasses.replace(
         base, preset="realtime-tum",
         tracking=dataclasses.replace(base.tracking, frontend_method="hybrid",
                                      frontend_iterations=40),
         mapping=dataclasses.replace(base.mapping, pose_lr_rot=3e-3, pose_lr_trans=3e-3,
-                                    keyframe_ray_fraction=0.05))
+                                    keyframe_ray_fraction=0.05, final_iterations=500,
+                                    final_pose_update_every=1, final_pose_lr_end=0.05))
 
 
 def quick() -> SlamConfig:

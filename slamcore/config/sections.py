@@ -193,6 +193,10 @@ class MappingConfig:
     final_iterations: int = setting(0, ge=0)
     #: The refinement's learning rate falls from `lr` to `lr * final_lr_end` on a cosine.
     final_lr_end: float = setting(0.05, gt=0, le=1)
+    #: The refinement's pose step comes every this many iterations; 0 = `pose_update_every`.
+    final_pose_update_every: int = setting(0, ge=0)
+    #: ... and the pose learning rates fall on the same cosine to `pose_lr * final_pose_lr_end`.
+    final_pose_lr_end: float = setting(1.0, gt=0, le=1)
     #: Hold out every n-th frame (indices n-1, 2n-1, ...) from mapping, for view-synthesis
     #: evaluation: tracked (its pose is estimated) but never mapped nor a keyframe; 0 = none.
     holdout_every: int = setting(0, ge=0)

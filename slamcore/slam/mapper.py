@@ -119,7 +119,8 @@ class Mapper:
         from the keyframes only, with their poses but the first refined when
         `optimise_poses` (on the same schedule as `optimise`)."""
         n_fixed = 1 if optimise_poses else len(keyframes)
-        poses = JointPoses(keyframes.poses, n_fixed, len(keyframes) - n_fixed, self.cfg)
+        poses = JointPoses(keyframes.poses, n_fixed, len(keyframes) - n_fixed, self.cfg,
+                           self.cfg.final_pose_update_every)
         return Refinement(self, keyframes, poses, iterations)
 
     def refine(self, keyframes: KeyframeStore, iterations: int, optimise_poses: bool,
@@ -192,11 +193,12 @@ class JointPoses:
     updates with their own Adam, stepping every `pose_update_every` iterations (gradients
     accumulate in between); the others stay fixed. Shape: fixed (P, 4, 4)."""
 
-    def __init__(self, fixed: Tensor, n_fixed: int, n_free: int, cfg: MappingConfig) -> None:
+    def __init__(self, fixed: Tensor, n_fixed: int, n_free: int, cfg: MappingConfig,
+                 every: int = 0) -> None:
         self.fixed, self.n_fixed, self.n_free = fixed, n_fixed, n_free
         self.free = PoseUpdates(fixed[n_fixed:n_fixed + n_free])
         self.optimizer = self.free.optimizer(cfg.pose_lr_rot, cfg.pose_lr_trans)
-        self.every = cfg.pose_update_every
+        self.every = every or cfg.pose_update_every
 
     def current(self) -> Tensor:
         """Shape: (P, 4, 4)."""
@@ -246,11 +248,16 @@ class Refinement:
         self.iterations = iterations
         self.done = 0
         self.base_lr = [group["lr"] for group in mapper.optimizer.param_groups]
+        self.pose_base_lr = [group["lr"] for group in poses.optimizer.param_groups]
 
     def _set_lr(self, done: int) -> None:
-        scale = cosine_decay(done, self.iterations, self.mapper.cfg.final_lr_end)
+        cfg = self.mapper.cfg
+        scale = cosine_decay(done, self.iterations, cfg.final_lr_end)
         for group, lr in zip(self.mapper.optimizer.param_groups, self.base_lr):
             group["lr"] = lr * scale
+        pose_scale = cosine_decay(done, self.iterations, cfg.final_pose_lr_end)
+        for group, lr in zip(self.poses.optimizer.param_groups, self.pose_base_lr):
+            group["lr"] = lr * pose_scale
 
     def run(self, on_step: Callable[[int, Tensor], None] | None = None) -> MapResult:
         """The iterations after `done`; `on_step(done, loss)` after each one, the loss still

@@ -56,6 +56,15 @@ def test_preset_values_follow_the_design() -> None:
     assert all(preset(n).smoothing.enabled for n in ("realtime", "realtime-tum", "quick"))
     assert not any(preset(n).smoothing.enabled
                    for n in ("tum", "replica", "scannet", "synthetic"))
+    # README "Design notes", final refinement (its iterations per preset), and "Drift: the refinement
+    # steps the poses every iteration": only realtime-tum has its own pose schedule
+    refinement = {n: preset(n).mapping.final_iterations for n in PRESETS}
+    assert refinement == {"replica": 0, "tum": 0, "scannet": 0, "synthetic": 3000, "tiny": 0,
+                          "realtime": 1000, "realtime-tum": 500, "quick": 300}
+    rt = preset("realtime-tum").mapping
+    assert (rt.final_pose_update_every, rt.final_pose_lr_end, rt.pose_lr_rot) == (1, 0.05, 3e-3)
+    assert all((preset(n).mapping.final_pose_update_every, preset(n).mapping.final_pose_lr_end)
+               == (0, 1.0) for n in PRESETS if n != "realtime-tum")
 
 
 def test_scannet_preset_is_coslams_scannet_config() -> None:

@@ -53,16 +53,22 @@ def test_cosine_decay_runs_from_one_to_the_end_factor() -> None:
     assert all(a >= b for a, b in zip(values, values[1:]))
 
 
-def _bundle_adjusted(tiny_sequence: Path, tether: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Keyframe poses before and after 40 refinement iterations with free poses."""
+def _mapped(tiny_sequence: Path, **mapping: float) -> SlamSystem:
+    """The tiny preset with these mapping settings, every frame of the sequence mapped at its
+    ground-truth pose."""
     cfg = preset("tiny")
-    cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(
-        cfg.mapping, pose_tether=tether, pose_lr_rot=1e-2, pose_lr_trans=1e-2,
-        pose_update_every=1))
+    cfg = dataclasses.replace(cfg, mapping=dataclasses.replace(cfg.mapping, **mapping))
     system, seq = tiny_system(cfg, tiny_sequence)
     for i in range(len(seq)):
         system.process(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
                        torch.from_numpy(seq.gt_poses[i]).float())
+    return system
+
+
+def _bundle_adjusted(tiny_sequence: Path, tether: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Keyframe poses before and after 40 refinement iterations with free poses."""
+    system = _mapped(tiny_sequence, pose_tether=tether, pose_lr_rot=1e-2, pose_lr_trans=1e-2,
+                     pose_update_every=1)
     start = system.keyframes.poses.clone()
     result = system.mapper.refine(system.keyframes, 40, optimise_poses=True)
     return start.double(), result.keyframe_poses.double()
@@ -75,3 +81,23 @@ def test_the_odometry_tether_holds_the_relative_poses_in_bundle_adjustment(
     assert len(start) >= 3 and torch.equal(start, start_t)
     assert float((free[:, :3, 3] - start[:, :3, 3]).norm(dim=1).max()) > 1e-3
     assert float(relative_change(tethered, start)) < 0.1 * float(relative_change(free, start))
+
+
+@pytest.mark.parametrize("every", [0, 1])
+def test_the_refinement_steps_the_poses_at_its_own_interval_on_a_falling_rate(
+        tiny_sequence: Path, every: int) -> None:
+    """mapping.final_pose_update_every = 0 keeps pose_update_every (5 here), so 3 iterations
+    make no pose step; 1 steps every keyframe pose but the first after each iteration. The
+    pose learning rates end at pose_lr * final_pose_lr_end."""
+    system = _mapped(tiny_sequence, pose_update_every=5, final_pose_update_every=every,
+                     final_pose_lr_end=0.1, pose_lr_rot=1e-2, pose_lr_trans=2e-2)
+    start = system.keyframes.poses.clone()
+    refinement = system.mapper.refinement(system.keyframes, 3, optimise_poses=True)
+    moved = (refinement.run().keyframe_poses - start).abs().amax(dim=(1, 2))
+    assert len(moved) >= 3 and float(moved[0]) == 0.0  # the first keyframe holds the gauge
+    if every == 0:
+        assert float(moved.max()) < 1e-6
+    else:
+        assert float(moved[1:].min()) > 1e-4
+    rates = [group["lr"] for group in refinement.poses.optimizer.param_groups]
+    assert rates == pytest.approx([1e-3, 2e-3])

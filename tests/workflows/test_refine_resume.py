@@ -157,3 +157,17 @@ def test_force_discards_a_refine_checkpoint(tiny_sequence: Path, tmp_path: Path)
 def test_refine_checkpoint_interval_is_validated() -> None:
     with pytest.raises(SlamError, match="system.refine_checkpoint_s"):
         _cfg("system.refine_checkpoint_s=-1")
+
+
+def test_a_stop_resumes_bit_identically_on_the_refinements_own_pose_schedule(
+        tiny_sequence: Path, tmp_path: Path) -> None:
+    """Pose steps every 2 iterations on a falling rate (the kind of refinement realtime-tum
+    runs): a stop after iteration 7, between two pose steps, resumes to the uninterrupted
+    result."""
+    extra = ("mapping.final_pose_update_every=2", "mapping.final_pose_lr_end=0.05")
+    full = tmp_path / "full"
+    assert run_job(SlamJob(tiny_sequence, full, _cfg(*extra), "slam")).finished
+    run = tmp_path / "run"
+    _stopped(tiny_sequence, run, 7, _cfg("system.refine_checkpoint_s=1e9", *extra))
+    assert run_job(SlamJob(tiny_sequence, run, _cfg(*extra), "slam")).finished
+    _assert_same_result(run, full)
