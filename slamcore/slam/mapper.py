@@ -117,7 +117,8 @@ class Mapper:
                    optimise_poses: bool) -> Refinement:
         """The final refinement after the last frame, ready to `run`: `iterations` of rays
         from the keyframes only, with their poses but the first refined when
-        `optimise_poses` (on the same schedule as `optimise`)."""
+        `optimise_poses`, stepping every `final_pose_update_every` iterations (0: as
+        `optimise`, every `pose_update_every`)."""
         n_fixed = 1 if optimise_poses else len(keyframes)
         poses = JointPoses(keyframes.poses, n_fixed, len(keyframes) - n_fixed, self.cfg,
                            self.cfg.final_pose_update_every)
@@ -190,8 +191,8 @@ def relative_change(poses: Tensor, start: Tensor) -> Tensor:
 
 class JointPoses:
     """The poses of a joint optimisation: fixed[n_fixed:n_fixed + n_free] optimised as left
-    updates with their own Adam, stepping every `pose_update_every` iterations (gradients
-    accumulate in between); the others stay fixed. Shape: fixed (P, 4, 4)."""
+    updates with their own Adam, stepping every `every` iterations (0: `pose_update_every`;
+    gradients accumulate in between); the others stay fixed. Shape: fixed (P, 4, 4)."""
 
     def __init__(self, fixed: Tensor, n_fixed: int, n_free: int, cfg: MappingConfig,
                  every: int = 0) -> None:
@@ -240,7 +241,8 @@ class Refinement:
     iterations so far; `state()` after any of them (with the field, its optimiser and the
     generator, which the system saves) lets `load_state` continue from there. The map
     optimiser's learning rate follows a cosine from its value at the start to
-    `lr * final_lr_end` and is restored when `run` returns."""
+    `lr * final_lr_end` and is restored when `run` returns; the pose rates follow the same
+    cosine to `pose_lr * final_pose_lr_end`."""
 
     def __init__(self, mapper: Mapper, keyframes: KeyframeStore, poses: JointPoses,
                  iterations: int) -> None:
