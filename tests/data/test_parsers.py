@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 
 import tests.data.raw_builders as rb
 from slamcore.data.detect import locate
-from slamcore.data.parsers import PARSERS, ParserOptions
+from slamcore.data.parsers import PARSERS, ParserOptions, RawSequence
 from slamcore.data.parsers.tum import associate, interpolate_poses
 from slamcore.data.sequence import Sequence
 from slamcore.errors import DataError, FormatError, SlamError
@@ -24,7 +25,7 @@ from slamcore.workflows.prepare import PrepareOptions, prepare
 FOLDER_CAM = PrepareOptions(fx=20.0, fy=20.0, cx=7.5, cy=5.5)
 
 
-def _parse(kind: str, root: Path, **flags) -> object:
+def _parse(kind: str, root: Path, **flags: Any) -> RawSequence:
     return PARSERS[kind][1](root, ParserOptions(**flags))
 
 
