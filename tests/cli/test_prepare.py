@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+from typer.testing import CliRunner, Result
 
 import tests.data.raw_builders as rb
 from cli.app import app
@@ -17,7 +17,7 @@ TUM = DATA / "tum_fr1_xyz_37"
 CAM = ["--fx", "20", "--fy", "20", "--cx", "7.5", "--cy", "5.5"]
 
 
-def _slam(*args: str):  # type: ignore[no-untyped-def]
+def _slam(*args: str | Path) -> Result:
     return CliRunner().invoke(app, ["prepare", *map(str, args)], catch_exceptions=False)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -17,7 +18,7 @@ from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
 
 
-def _tracker(seq: Sequence, **changes: float) -> Tracker:
+def _tracker(seq: Sequence, **changes: Any) -> Tracker:
     cfg = preset("tiny")
     tracking = dataclasses.replace(cfg.tracking, **changes)
     field = SceneField(cfg.field, torch.as_tensor(seq.bounds, dtype=torch.float32),
