@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -53,7 +54,7 @@ def test_cosine_decay_runs_from_one_to_the_end_factor() -> None:
     assert all(a >= b for a, b in zip(values, values[1:]))
 
 
-def _mapped(tiny_sequence: Path, **mapping: float) -> SlamSystem:
+def _mapped(tiny_sequence: Path, **mapping: Any) -> SlamSystem:
     """The tiny preset with these mapping settings, every frame of the sequence mapped at its
     ground-truth pose."""
     cfg = preset("tiny")

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -42,7 +43,7 @@ class _Bowl:
         return SimpleNamespace(total=total)
 
 
-def _track(tiny_sequence: Path, **changes: object) -> tuple[object, _Bowl]:
+def _track(tiny_sequence: Path, **changes: Any) -> tuple[object, _Bowl]:
     cfg = dataclasses.replace(TrackingConfig(n_rays=64, border=4, max_translation_step=10.0,
                                              iterations=12), **changes)
     seq = Sequence(tiny_sequence)
