@@ -38,10 +38,15 @@ class LiveClock:
         self._origin: tuple[float, float] | None = None
 
     def advance(self, i: int) -> int:
+        """The frame to process after frame `i - 1`: `i` itself when it has not been missed
+        (after waiting for it when it has not arrived yet), else the newest that has arrived.
+        The first call starts the clock at frame `i` (one clock reading, so that call always
+        returns `i`)."""
+        wall = time.perf_counter()
         if self._origin is None:
-            self._origin = (time.perf_counter(), float(self.timestamps[i]))
+            self._origin = (wall, float(self.timestamps[i]))
         wall0, stamp0 = self._origin
-        now = stamp0 + time.perf_counter() - wall0
+        now = stamp0 + wall - wall0
         newest = int(np.searchsorted(self.timestamps, now, side="right")) - 1
         if newest <= i:
             time.sleep(max(0.0, float(self.timestamps[i]) - now))

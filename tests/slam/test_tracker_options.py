@@ -106,6 +106,22 @@ def test_live_clock_drops_late_frames_and_waits_when_early(monkeypatch: pytest.M
     assert fake.slept == pytest.approx(0.04)
 
 
+class _TickingTime(_FakeTime):
+    """A clock that moves 0.06 s every time it is read (a preempted process)."""
+
+    def perf_counter(self) -> float:
+        self.now += 0.06
+        return self.now
+
+
+def test_live_clock_starts_at_the_frame_it_is_given_however_slow_the_clock_read(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(frame_loop_module, "time", _TickingTime())
+    clock = LiveClock(np.arange(10) * 0.05)  # a 20 Hz camera: a tick is over one frame
+    assert clock.advance(1) == 1
+    assert clock.advance(2) == 2  # one tick later: frame 2 has arrived, frame 3 not yet
+
+
 def _tracking_start(tiny_sequence: Path, flag: bool) -> tuple[torch.Tensor, list[torch.Tensor]]:
     """The pose frame 2 is tracked from, after frames 0 and 1 at their (different) GT poses;
     tracking keeps its start ("odometry" without a front end) and nothing is mapped."""

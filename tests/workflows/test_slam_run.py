@@ -432,9 +432,9 @@ def test_realtime_preset_follows_the_sequence_dataset(tiny_sequence: Path, tmp_p
 def test_a_live_run_drops_the_frames_it_was_too_slow_for(tiny_sequence: Path,
                                                           tmp_path: Path) -> None:
     # A camera whose frames come 10 us apart. The live clock starts at frame 1 (after the
-    # first frame's mapping); any real frame takes longer than the 100 us left of the stream,
-    # so frame 1 (2 when the process is preempted as the clock starts) is processed, the
-    # frames up to 10 arrive meanwhile and are dropped, and 11, the newest, is processed.
+    # first frame's mapping, and its first reading returns frame 1); any real frame takes
+    # longer than the 100 us left of the stream, so frames 2 to 10 arrive meanwhile and are
+    # dropped, and 11, the newest, is processed.
     fast = tmp_path / "fast"
     shutil.copytree(tiny_sequence, fast)
     stamps = np.arange(12) * 1e-5
@@ -446,7 +446,7 @@ def test_a_live_run_drops_the_frames_it_was_too_slow_for(tiny_sequence: Path,
     summary = run_job(SlamJob(fast, tmp_path / "live", live, "slam"))
     assert summary.finished and (summary.frames, summary.dropped) == (3, 9)
     done = read_tum(tmp_path / "live" / "poses.tum").timestamps
-    assert done[0] == stamps[0] and done[1] in stamps[1:3] and done[2] == stamps[11]
+    assert done[0] == stamps[0] and done[1] == stamps[1] and done[2] == stamps[11]
     assert json.loads((tmp_path / "live" / "timing.json").read_text())["dropped_frames"] == 9
     # offline, the same stream loses nothing
     offline = _cfg(overrides=["realtime.enabled=true", "realtime.offline=true",
