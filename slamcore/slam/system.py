@@ -243,15 +243,20 @@ class SlamSystem:
         """Timestamps and current c2w estimates of every processed frame. Shape: (N, 4, 4)."""
         return self.graph.timestamps, self.graph.poses(self.keyframes.poses).detach()
 
+    def frame_trajectory(self) -> Trajectory | None:
+        """`trajectory()` as a float64 Trajectory on the host (None before the first frame)."""
+        timestamps, poses = self.trajectory()
+        if not len(timestamps):
+            return None
+        return Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
+
     def smooth_trajectory(self) -> float | None:
         """Move every frame's camera centre to the smoother's (`cfg.smoothing`,
         slam/smoothing.py); the keyframes the map was fitted with keep their poses. Returns
         the largest move (m), or None when the timestamps do not increase strictly."""
-        timestamps, poses = self.trajectory()
-        if len(timestamps) < 3:
+        estimated = self.frame_trajectory()
+        if estimated is None or len(estimated) < 3:
             return 0.0
-        estimated = Trajectory(np.asarray(timestamps, dtype=np.float64),
-                               poses.cpu().double().numpy())
         try:
             smoothed = smooth_trajectory(estimated, self.cfg.smoothing)
         except ValueError as exc:

@@ -21,7 +21,7 @@ from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
 from slamcore.workflows.job import SlamJob
-from slamcore.workflows.loop_state import LoopState, loop_fps, save_checkpoint, trajectory_of
+from slamcore.workflows.loop_state import LoopState, loop_fps, save_checkpoint
 from slamcore.workflows.observers import FrameEvent, Observers
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent
 
@@ -165,7 +165,7 @@ def _emit(progress: ProgressCallback, job: SlamJob, seq: Sequence, system: SlamS
     elif report is not None:
         loss = report.map_loss
     mapped = report is not None and report.mapped
-    ate = trajectory_ate(trajectory_of(system), seq) if mapped else float("nan")
+    ate = trajectory_ate(system.frame_trajectory(), seq) if mapped else float("nan")
     progress(ProgressEvent(stage=Mode(job.mode).value, done=loop.next_frame, total=len(seq),
                            loss=loss, fps=loop_fps(loop), ate_m=ate, lost=system.counters.lost,
                            saved=loop.saved))

@@ -12,7 +12,6 @@ from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from slamcore.checkpoint import Manifest, RunFolder, manifest_text, tensor_bytes
@@ -67,7 +66,7 @@ def save_checkpoint(run: RunFolder, manifest: Manifest, system: SlamSystem, loop
              "first_frame_s": loop.first_frame_s, "dropped": loop.dropped,
              "ray_chunks": list(loop.ray_chunks)}
     written.append(write(out.file(RunFolder.STATE), tensor_bytes(state)))
-    traj = trajectory_of(system)
+    traj = system.frame_trajectory()
     if traj is not None:
         written.append(write(out.poses_path, tum_text(out.poses_path, traj).encode()))
     if system.mode != Mode.TRACK:
@@ -75,14 +74,6 @@ def save_checkpoint(run: RunFolder, manifest: Manifest, system: SlamSystem, loop
                                     frames_done=system.counters.processed, finished=finished)
         written.append(write(run.file(RunFolder.MANIFEST), manifest_text(manifest).encode()))
     return written
-
-
-def trajectory_of(system: SlamSystem) -> Trajectory | None:
-    """Every processed frame's current pose (None before the first)."""
-    timestamps, poses = system.trajectory()
-    if not len(timestamps):
-        return None
-    return Trajectory(np.asarray(timestamps, dtype=np.float64), poses.cpu().double().numpy())
 
 
 def save_stage_poses(out: RunFolder, name: str, traj: Trajectory | None) -> list[Path]:
@@ -98,7 +89,7 @@ def save_stage_poses(out: RunFolder, name: str, traj: Trajectory | None) -> list
 
 def save_poses_before_refinement(out: RunFolder, system: SlamSystem,
                                  traj: Trajectory | None) -> list[Path]:
-    """The frame loop's poses `traj` (`trajectory_of(system)` before the refinement), kept
+    """The frame loop's poses `traj` (`system.frame_trajectory()` before the refinement), kept
     when the final refinement is about to move the keyframes; removed otherwise."""
     return save_stage_poses(out, RunFolder.BEFORE_REFINEMENT,
                             traj if system.refines_poses else None)

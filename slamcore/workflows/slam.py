@@ -41,7 +41,6 @@ from slamcore.workflows.loop_state import (
     save_checkpoint,
     save_poses_before_refinement,
     save_stage_poses,
-    trajectory_of,
 )
 from slamcore.workflows.observers import FrameObserver, Observers
 from slamcore.workflows.progress import (
@@ -127,7 +126,7 @@ class SmoothOutcome:
 def _smooth(system: SlamSystem, mode: Mode, out: RunFolder, seq: Sequence) -> SmoothOutcome:
     """The trajectory smoother (`smoothing.enabled`) on the estimated poses (not MAP's, which
     are given), the poses before it kept as poses_before_smoothing.tum."""
-    traj = trajectory_of(system) if system.cfg.smoothing.enabled and mode != Mode.MAP else None
+    traj = system.frame_trajectory() if system.cfg.smoothing.enabled and mode != Mode.MAP else None
     moved = system.smooth_trajectory() if traj is not None else None
     written = save_stage_poses(out, RunFolder.BEFORE_SMOOTHING,
                                traj if moved is not None else None)
@@ -239,7 +238,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     if job.mode == Mode.MAP and known is None:
         raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
     written = frame_loop(job, seq, system, known, loop, run, manifest, device, progress, watch)
-    frames_traj = trajectory_of(system)  # the frame loop's poses, before any refinement
+    frames_traj = system.frame_trajectory()  # the frame loop's poses, before any refinement
     ate_frames = trajectory_ate(frames_traj, seq)
     finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
     smoothed = SmoothOutcome()
@@ -257,7 +256,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
         else:
             written = [*written, *before, *refined.written]
     done = finished and refined.finished
-    ate = trajectory_ate(trajectory_of(system), seq) if done else ate_frames
+    ate = trajectory_ate(system.frame_trajectory(), seq) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
                        system.counters.skipped, loop.dropped, loop.elapsed_s, loop_fps(loop),
                        device_name(device),
