@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import os
 
-# OpenMP threads that spin while waiting cost up to 7x wall time on a busy CPU (measured on
-# the 2-core CI machine); must be set before torch is imported. Users may override it.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+from slamcore.workflows.openmp import default_waiting
+
+# How OpenMP's idle threads wait (PASSIVE: spinning threads cost a shared CPU up to 3x),
+# set before anything imports torch, which loads OpenMP and reads it once; a user's own
+# OMP_WAIT_POLICY or GOMP_SPINCOUNT is kept.
+os.environ.update(default_waiting(os.environ))
 
 import typer
 

@@ -24,6 +24,6 @@ fi
 for lib in /usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4 /usr/lib/aarch64-linux-gnu/libtcmalloc_minimal.so.4; do
   if [ -f "$lib" ] && [[ "${LD_PRELOAD:-}" != *tcmalloc* ]]; then export LD_PRELOAD="$lib${LD_PRELOAD:+:$LD_PRELOAD}"; fi
 done
-# OpenMP threads that spin while waiting cost up to 7x wall time on a busy CPU.
-export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
+# How OpenMP's idle threads wait, as `slam` sets it (slamcore/workflows/openmp.py).
+eval "$(python -m slamcore.workflows.openmp)"
 cd "$ROOT"
