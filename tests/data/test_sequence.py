@@ -27,7 +27,7 @@ def _frames(n: int = 4, invalid: tuple[int, ...] = ()) -> list[Frame]:
     rng = np.random.default_rng(0)
     out = []
     for i in range(n):
-        rgb = rng.integers(0, 256, (H, W, 3)).astype(np.float32) / 255
+        rgb = (rng.integers(0, 256, (H, W, 3)) / 255).astype(np.float32)
         depth = rng.uniform(0.5, 3.0, (H, W)).astype(np.float32)
         depth[0, 0] = 0
         q = np.array([0.1 * i, 0.2, 0.0, 1.0])
@@ -59,7 +59,8 @@ def test_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(seq.timestamps, [f.timestamp for f in frames], atol=1e-6)
     np.testing.assert_array_equal(seq.gt_valid, [True, True, False, True])
     gt = seq.gt_poses
-    assert gt.shape == (4, 4, 4) and np.isnan(gt[2]).all()
+    assert gt is not None and gt.shape == (4, 4, 4) and np.isnan(gt[2]).all()
+    assert frames[3].gt_pose is not None
     np.testing.assert_allclose(gt[3], frames[3].gt_pose, atol=1e-8)
     traj = seq.gt_trajectory()  # the frames with a known pose only
     assert traj is not None and len(traj) == 3
@@ -169,6 +170,7 @@ def test_writer_rejects_bad_frames_and_leaves_nothing(tmp_path: Path) -> None:
     bad_size = frames[:2] + [dataclasses.replace(frames[2], depth=np.ones((H, W + 1), np.float32))]
     with pytest.raises(DataError, match="frame 2"):
         write_sequence(tmp_path / "s", _meta(3), bad_size)
+    assert frames[1].gt_pose is not None
     pose = frames[1].gt_pose.copy()
     pose[:3, :3] *= 2
     with pytest.raises(DataError, match="frame 1: ground-truth pose is not a finite rigid"):

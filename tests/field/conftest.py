@@ -6,6 +6,7 @@ from types import ModuleType
 
 import pytest
 
+from slamcore.config.sections import Backend
 from slamcore.field.backend_cpp import load_extension
 
 
@@ -18,7 +19,7 @@ def cpp_extension() -> ModuleType:
         pytest.skip(f"C++ kernel does not build here: {exc}")
 
 
-def available_backends() -> list[str]:
+def available_backends() -> list[Backend]:
     """Non-reference backends that can run on CPU tensors here."""
     try:
         load_extension()

@@ -4,16 +4,30 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import pytest
 import torch
+from torch import nn
 
-from slamcore.config.sections import EncodingConfig
+from slamcore.config.sections import Backend, EncodingConfig
 from slamcore.errors import ConfigError
 from slamcore.field.hashgrid import PRIMES, HashGrid, grid_layout, hashgrid_torch
 from tests.field.conftest import available_backends
 
 UNIT_BOUNDS = torch.tensor([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
+
+
+def _table(grid: HashGrid) -> nn.Parameter:
+    """The grid's own table (None only with the tcnn backend, which these tests skip)."""
+    assert grid.table is not None
+    return grid.table
+
+
+def _tensor(value: object) -> torch.Tensor:
+    """A buffer of the grid (nn.Module types its attributes as Tensor | Module)."""
+    assert isinstance(value, torch.Tensor)
+    return value
 
 
 def test_layout_follows_design() -> None:
@@ -37,7 +51,7 @@ def test_layout_small_scene_and_one_level() -> None:
 
 @pytest.mark.parametrize("key,value", [("n_levels", 0), ("n_features", -1), ("voxel_size", 0.0),
                                        ("log2_table_size", 40), ("backend", "cuda-fast")])
-def test_bad_encoding_config_raises(key: str, value: object) -> None:
+def test_bad_encoding_config_raises(key: str, value: Any) -> None:
     with pytest.raises(ConfigError, match=key):
         grid_layout(dataclasses.replace(EncodingConfig(), **{key: value}), 1.0)
 
@@ -59,7 +73,7 @@ def _dense_grid(res: int) -> tuple[HashGrid, torch.Tensor]:
     z, y, x = torch.meshgrid(v, v, v, indexing="ij")  # row = x + y (r+1) + z (r+1)^2
     vertices = torch.stack((x, y, z), -1).reshape(-1, 3) / res
     with torch.no_grad():
-        grid.table.copy_(_multilinear(vertices))
+        _table(grid).copy_(_multilinear(vertices))
     return grid, vertices
 
 
@@ -80,7 +94,7 @@ def test_hashed_level_uses_the_primes() -> None:
     for x, y, z in [(0, 0, 0), (1, 2, 3), (17, 39, 5), (40, 40, 40), (23, 0, 31)]:
         row = offset + ((x * 1) ^ (y * 2654435761) ^ (z * 805459861)) % 256
         unit = torch.tensor([[x, y, z]], dtype=torch.float64) / res
-        torch.testing.assert_close(grid(unit)[0, 2:], grid.table[row].detach(), rtol=0, atol=1e-12)
+        torch.testing.assert_close(grid(unit)[0, 2:], _table(grid)[row].detach(), rtol=0, atol=1e-12)
 
 
 def test_gradcheck_torch_reference() -> None:
@@ -101,7 +115,7 @@ def test_gradcheck_torch_reference() -> None:
 def _parity_points(grid: HashGrid) -> torch.Tensor:
     """World points: random, on cell faces and corners of several levels, on and outside the bound."""
     gen = torch.Generator().manual_seed(5)
-    lower, extent = grid.lower.double(), grid.extent.double()
+    lower, extent = _tensor(grid.lower).double(), _tensor(grid.extent).double()
     unit = [torch.rand(400, 3, generator=gen, dtype=torch.float64)]
     for res in grid.layout.resolutions[::3]:
         k = torch.randint(0, res + 1, (40, 3), generator=gen).double() / res
@@ -115,7 +129,7 @@ def _parity_points(grid: HashGrid) -> torch.Tensor:
 
 @pytest.mark.parametrize("n_features", [2, 3])
 @pytest.mark.parametrize("backend", available_backends())
-def test_backend_parity_float64(backend: str, n_features: int) -> None:
+def test_backend_parity_float64(backend: Backend, n_features: int) -> None:
     cfg = EncodingConfig(n_levels=6, n_features=n_features, base_resolution=4, voxel_size=0.05,
                          log2_table_size=10, init_scale=1.0)
     bounds = torch.tensor([[-1.0, 0.0, -0.5], [2.0, 1.5, 1.0]])
@@ -131,7 +145,7 @@ def test_backend_parity_float64(backend: str, n_features: int) -> None:
         assert grid.resolve_backend(pts) == name
         p = pts.clone().requires_grad_()
         out = grid(p)
-        g_pts, g_table = torch.autograd.grad(out, (p, grid.table), grad)
+        g_pts, g_table = torch.autograd.grad(out, (p, _table(grid)), grad)
         results[name] = (out, g_pts, g_table)
     ref, got = results["torch"], results[backend]
     torch.testing.assert_close(got[0], ref[0], rtol=0, atol=1e-13)
@@ -142,14 +156,14 @@ def test_backend_parity_float64(backend: str, n_features: int) -> None:
 
 
 @pytest.mark.parametrize("backend", available_backends())
-def test_backend_float32_and_points_only_gradient(backend: str) -> None:
+def test_backend_float32_and_points_only_gradient(backend: Backend) -> None:
     cfg = EncodingConfig(n_levels=4, base_resolution=4, voxel_size=0.02, log2_table_size=10,
                          init_scale=0.5, backend=backend)
     grid = HashGrid(cfg, UNIT_BOUNDS, generator=torch.Generator().manual_seed(8))
     ref = HashGrid(dataclasses.replace(cfg, backend="torch"), UNIT_BOUNDS,
                    generator=torch.Generator().manual_seed(8))
-    grid.table.requires_grad_(False)  # tracking: gradient to the points alone
-    ref.table.requires_grad_(False)
+    _table(grid).requires_grad_(False)  # tracking: gradient to the points alone
+    _table(ref).requires_grad_(False)
     pts = torch.rand(256, 3, generator=torch.Generator().manual_seed(9)).requires_grad_()
     (g,) = torch.autograd.grad(grid(pts).square().sum(), pts)
     (g_ref,) = torch.autograd.grad(ref(pts).square().sum(), pts)
@@ -181,7 +195,7 @@ def test_gradcheck_cpp_kernel(cpp_extension: object) -> None:
 
 @pytest.mark.parametrize("backend", available_backends())
 @pytest.mark.parametrize("n", [0, 1, 257])
-def test_backend_odd_batch_sizes(backend: str, n: int) -> None:
+def test_backend_odd_batch_sizes(backend: Backend, n: int) -> None:
     cfg = EncodingConfig(n_levels=3, base_resolution=4, voxel_size=0.05, log2_table_size=8,
                          init_scale=1.0)
     grids = [HashGrid(dataclasses.replace(cfg, backend=b), UNIT_BOUNDS,

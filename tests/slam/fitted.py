@@ -20,6 +20,13 @@ from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
 
 
+def gt_pose(seq: Sequence, index: int) -> Tensor:
+    """Frame `index`'s ground-truth c2w pose, float32. Shape: (4, 4)."""
+    gt = seq.gt_poses
+    assert gt is not None, "the sequence has no ground truth"
+    return torch.from_numpy(gt[index]).float()
+
+
 def tiny_system(cfg: SlamConfig, sequence: Path, mode: Mode = Mode.MAP
                 ) -> tuple[SlamSystem, Sequence]:
     """A fresh system over `sequence` (seed 0, CPU)."""
@@ -39,7 +46,7 @@ def fitted_tracker(cfg: SlamConfig, sequence: Path) -> tuple[Tracker, FrameTenso
     gen = make_generator(0)
     objective = Objective(cfg.render, cfg.losses, cfg.field.truncation)
     frame = FrameTensors.from_frame(seq.frame(0), torch.device("cpu"))
-    gt = torch.from_numpy(seq.gt_poses[0]).float()
+    gt = gt_pose(seq, 0)
     Mapper(cfg.mapping, field, objective, SmoothnessTerm(cfg.losses, bounds), seq.intrinsics,
            gen).initialise(frame, gt)
     return Tracker(cfg.tracking, field, objective, seq.intrinsics, gen), frame, gt

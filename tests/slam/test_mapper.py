@@ -19,7 +19,7 @@ from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.mapper import GRID_ADAM_EPS, relative_change
 from slamcore.slam.pose import relative_motion
 from slamcore.slam.system import Mode, SlamSystem
-from tests.slam.fitted import tiny_system
+from tests.slam.fitted import gt_pose, tiny_system
 
 
 class _CountingSmoothness:
@@ -53,11 +53,11 @@ def test_smoothness_runs_only_in_bundle_adjustment(tiny_sequence: Path) -> None:
     counter = _CountingSmoothness()
     system.mapper.smoothness = counter  # type: ignore[assignment]
     frames = [FrameTensors.from_frame(seq.frame(i), torch.device("cpu")) for i in range(len(seq))]
-    system.process(frames[0], torch.from_numpy(seq.gt_poses[0]).float())
+    system.process(frames[0], gt_pose(seq, 0))
     assert counter.calls == 0  # first-frame mapping: none (Co-SLAM's first_frame_mapping)
     cfg = system.cfg.mapping
     for i in range(1, cfg.map_every + 1):
-        system.process(frames[i], torch.from_numpy(seq.gt_poses[i]).float())
+        system.process(frames[i], gt_pose(seq, i))
     assert counter.calls == cfg.iterations  # one bundle adjustment: once per iteration
     system.refine(lambda done, _: None)
     assert counter.calls == cfg.iterations  # the final refinement adds none
@@ -111,7 +111,7 @@ def test_bundle_adjustment_undoes_a_keyframe_pose_perturbation(tiny_sequence: Pa
     system, seq = tiny_system(cfg, tiny_sequence, Mode.MAP)
     frames = [FrameTensors.from_frame(seq.frame(i), torch.device("cpu")) for i in range(7)]
     for i in range(6):
-        system.process(frames[i], torch.from_numpy(seq.gt_poses[i]).float())
+        system.process(frames[i], gt_pose(seq, i))
     system.refine()  # MAP mode: the field only, at the GT poses
     truth = system.keyframes.poses.clone()
     rng = torch.Generator().manual_seed(1)
@@ -123,7 +123,7 @@ def test_bundle_adjustment_undoes_a_keyframe_pose_perturbation(tiny_sequence: Pa
     system.keyframes.set_poses(moved)
     before = _point_errors(system.keyframes, moved, truth)[1:]
     before_t, before_r = _pose_errors(moved[1:], truth[1:])
-    result = system.mapper.optimise(frames[6], torch.from_numpy(seq.gt_poses[6]).float(),
+    result = system.mapper.optimise(frames[6], gt_pose(seq, 6),
                                     system.keyframes, optimise_poses=True)
     assert torch.equal(result.keyframe_poses[0], truth[0])  # the gauge keyframe is fixed
     after = _point_errors(system.keyframes, result.keyframe_poses, truth)[1:]
@@ -171,7 +171,7 @@ def test_a_keyframe_stores_its_share_of_distinct_pixels_with_their_depth(
         cfg.mapping, keyframe_ray_fraction=fraction))
     system, seq = tiny_system(cfg, tiny_sequence)
     frame = FrameTensors.from_frame(seq.frame(0), torch.device("cpu"))
-    system.process(frame, torch.from_numpy(seq.gt_poses[0]).float())
+    system.process(frame, gt_pose(seq, 0))
     rays = system.keyframes.all_rays()
     h, w = frame.depth.shape
     assert len(rays.depth) == int(fraction * h * w)

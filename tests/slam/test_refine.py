@@ -13,7 +13,7 @@ from slamcore.config import preset
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.mapper import cosine_decay, relative_change
 from slamcore.slam.system import SlamSystem
-from tests.slam.fitted import tiny_system
+from tests.slam.fitted import gt_pose, tiny_system
 
 
 def _keyframe_depth_loss(system: SlamSystem) -> float:
@@ -33,7 +33,7 @@ def test_refinement_lowers_the_keyframe_loss_and_keeps_known_poses(tiny_sequence
     system, seq = tiny_system(cfg, tiny_sequence)
     for i in range(len(seq)):
         system.process(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
-                       torch.from_numpy(seq.gt_poses[i]).float())
+                       gt_pose(seq, i))
     poses = system.keyframes.poses.clone()
     before = _keyframe_depth_loss(system)
     steps: list[int] = []
@@ -62,7 +62,7 @@ def _mapped(tiny_sequence: Path, **mapping: Any) -> SlamSystem:
     system, seq = tiny_system(cfg, tiny_sequence)
     for i in range(len(seq)):
         system.process(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
-                       torch.from_numpy(seq.gt_poses[i]).float())
+                       gt_pose(seq, i))
     return system
 
 

@@ -19,7 +19,7 @@ from slamcore.slam.frames import FrameTensors
 from slamcore.slam.posegraph import PoseGraph
 from slamcore.slam.smoothing import acceleration_operator, smooth_positions, smooth_trajectory
 from slamcore.slam.system import Mode
-from tests.slam.fitted import tiny_system
+from tests.slam.fitted import gt_pose, tiny_system
 
 
 def _poses(n: int, seed: int) -> torch.Tensor:
@@ -95,11 +95,10 @@ def test_a_system_with_repeated_timestamps_keeps_its_poses_and_says_so(
         tiny_sequence: Path, caplog: pytest.LogCaptureFixture) -> None:
     cfg = build_config("tiny", overrides=["smoothing.enabled=true", "mapping.first_iterations=0"])
     system, seq = tiny_system(cfg, tiny_sequence, Mode.MAP)
-    assert seq.gt_poses is not None
     for i in range(4):  # a source that stamps two frames alike
         frame = dataclasses.replace(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
                                     timestamp=float(i // 2))
-        system.process(frame, torch.from_numpy(seq.gt_poses[i]).float())
+        system.process(frame, gt_pose(seq, i))
     before = system.trajectory()[1].clone()
     with caplog.at_level(logging.WARNING):
         assert system.smooth_trajectory() is None

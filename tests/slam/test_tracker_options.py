@@ -24,7 +24,7 @@ from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
 from slamcore.workflows import frame_loop as frame_loop_module
 from slamcore.workflows.frame_loop import LiveClock
-from tests.slam.fitted import tiny_system
+from tests.slam.fitted import gt_pose, tiny_system
 
 TARGET = torch.tensor([0.3, -0.2, 0.1])
 
@@ -133,7 +133,7 @@ def _tracking_start(tiny_sequence: Path, flag: bool) -> tuple[torch.Tensor, list
                                     keyframe_every=100))
     assert cfg.tracking.frontend == "none"
     system, seq = tiny_system(cfg, tiny_sequence, Mode.MAP)
-    gt = [torch.from_numpy(seq.gt_poses[i]).float() for i in range(3)]
+    gt = [gt_pose(seq, i) for i in range(3)]
     frames = [FrameTensors.from_frame(seq.frame(i), torch.device("cpu")) for i in range(3)]
     for i in range(2):
         system.process(frames[i], gt[i])
