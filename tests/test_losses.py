@@ -19,6 +19,7 @@ from slamcore.losses import (
 from slamcore.render.rays import RayBundle
 from slamcore.render.renderer import RenderOutput
 from slamcore.utils.runtime import make_generator
+from tests.present import present
 
 TR = 0.1
 D = torch.float64
@@ -121,10 +122,11 @@ def test_losses_backpropagate_to_the_sdf() -> None:
     out = _output(t, sdf, torch.zeros(2, 3, dtype=D), torch.ones(2, dtype=D))
     compute_losses(out, rays, LossConfig(), TR).total.backward()
     # d/ds of 1000 * (1/3) * (t + s - d)^2 / 8 at the sample with error -0.03
-    assert sdf.grad[0, 1].item() == pytest.approx(1000 / 3 / 8 * 2 * -0.03)
+    grad = present(sdf.grad)
+    assert grad[0, 1].item() == pytest.approx(1000 / 3 / 8 * 2 * -0.03)
     # free space: 10 * (2/3) * (s/tr - 1)^2 / 8 -> derivative 10 * 2/3 / 8 * 2 * (-0.5) / tr
-    assert sdf.grad[0, 0].item() == pytest.approx(10 * 2 / 3 / 8 * 2 * -0.5 / TR)
-    assert sdf.grad[0, 3].item() == 0.0 and torch.all(sdf.grad[1] == 0)
+    assert grad[0, 0].item() == pytest.approx(10 * 2 / 3 / 8 * 2 * -0.5 / TR)
+    assert grad[0, 3].item() == 0.0 and torch.all(grad[1] == 0)
 
 
 def test_smoothness_loss_by_hand() -> None:

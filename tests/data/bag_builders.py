@@ -18,6 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 from slamcore.data.sequence import Sequence
 from slamcore.formats.images import read_depth_units, read_rgb
 from slamcore.geometry.quaternion import pose_to_tq
+from tests.present import present
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 FRAME_ID = "camera_color_optical_frame"
@@ -138,7 +139,7 @@ def _messages(spec: BagSpec, ts, ros1: bool):  # type: ignore[no-untyped-def]
                         _info(ts, h, seq, ros1, spec.distortion)))
         if spec.pose != "none":
             out.append((POSE_TOPICS[spec.pose], POSE_TYPES[spec.pose], _ns(t),
-                        _pose_msg(ts, h, poses[i], spec.pose)))
+                        _pose_msg(ts, h, present(poses)[i], spec.pose)))
     out.append(("/diagnostics_text", "std_msgs/msg/String", _ns(float(stamps[0])),
                 ts.types["std_msgs/msg/String"](data="hello")))
     return sorted(out, key=lambda m: m[2])

@@ -28,6 +28,7 @@ from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.workflows.prepare import PrepareOptions, prepare
 from tests.conftest import shared_data
+from tests.present import present
 
 INTR = Intrinsics(width=40, height=30, fx=20.0, fy=20.0, cx=19.5, cy=14.5)
 HALF = np.array([2.0, 1.5, 3.0])  # box room half-extents, metres
@@ -162,7 +163,7 @@ def test_prepare_frames_and_resize(room: tuple[Path, Path, Trajectory], tmp_path
     assert seq.intrinsics == Intrinsics(60, 34, 30.0, 30.0, 29.5, 16.5)  # Replica's, halved
     assert seq.meta.preprocessing.resize == (60, 34)
     np.testing.assert_array_equal(seq.timestamps, [2, 5, 8])
-    np.testing.assert_allclose(seq.gt_poses, traj.poses[[2, 5, 8]], atol=1e-6)
+    np.testing.assert_allclose(present(seq.gt_poses), traj.poses[[2, 5, 8]], atol=1e-6)
     for k, i in enumerate((2, 5, 8)):  # rendered at the output size, not resized after
         want = analytic_box_depth(traj.poses[i], seq.intrinsics)
         np.testing.assert_allclose(seq.frame(k).depth, want, atol=1.0 / 6553.5)

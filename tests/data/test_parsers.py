@@ -21,6 +21,7 @@ from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.quaternion import pose_from_tq
 from slamcore.workflows.prepare import PrepareOptions, prepare
+from tests.present import present
 
 FOLDER_CAM = PrepareOptions(fx=20.0, fy=20.0, cx=7.5, cy=5.5)
 
@@ -53,7 +54,7 @@ def test_sevenscenes(tmp_path: Path) -> None:
     assert raw.intrinsics == Intrinsics(16, 12, 20.0, 20.0, 7.5, 5.5)  # camera-intrinsics.txt
     frame = raw.load(2)
     assert frame.depth[1, 1] == 0 and frame.depth[2, 2] == pytest.approx(2.0)
-    np.testing.assert_allclose(frame.gt_pose, rb.pose(2))
+    np.testing.assert_allclose(present(frame.gt_pose), rb.pose(2))
     (tmp_path / "chess" / "camera-intrinsics.txt").unlink()
     assert _parse("sevenscenes", root).intrinsics.fx == 585.0  # the published default
     assert _parse("sevenscenes", root, fx=300.0).intrinsics.fx == 300.0
@@ -67,7 +68,7 @@ def test_folder_with_and_without_trajectory(tmp_path: Path) -> None:
     raw = _parse("folder", root, fx=20.0, trajectory=root / "traj.tum")
     assert raw.intrinsics == Intrinsics(16, 12, 20.0, 20.0, 7.5, 5.5)
     np.testing.assert_allclose(raw.timestamps, [10.0, 10.5, 11.0])
-    np.testing.assert_allclose(raw.gt_poses[2], rb.pose(2))
+    np.testing.assert_allclose(present(raw.gt_poses)[2], rb.pose(2))
     assert _parse("folder", root, fx=20.0).gt_poses is None
     with pytest.raises(DataError, match="needs the camera: pass --fx"):
         _parse("folder", root)
@@ -90,7 +91,7 @@ def test_tum_tiny(tmp_path: Path) -> None:
     raw = _parse("tum", root)
     assert raw.distortion is None and raw.intrinsics.fx == 535.4  # fr3 from the name
     assert len(raw) == 3
-    np.testing.assert_allclose(raw.gt_poses[:, 0, 3], 0.3 * (raw.timestamps - 100), atol=1e-5)
+    np.testing.assert_allclose(present(raw.gt_poses)[:, 0, 3], 0.3 * (raw.timestamps - 100), atol=1e-5)
     fr1 = _parse("tum", root, tum_camera="fr1")
     assert fr1.distortion is not None and fr1.intrinsics.fx == 517.3
     assert _parse("tum", root, tum_camera="fr1", undistort=False).distortion is None

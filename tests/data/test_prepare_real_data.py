@@ -19,6 +19,7 @@ from slamcore.formats.trajectory import read_matrix_rows, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.rays import backproject
 from slamcore.workflows.prepare import prepare
+from tests.present import present
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 TUM = DATA / "tum_fr1_xyz_37"
@@ -59,7 +60,7 @@ def test_tum_round_trip(tum_seq: Sequence) -> None:
     np.testing.assert_allclose(tum_seq.timestamps, stamps, atol=1e-6)
     gt = read_tum(TUM / "groundtruth.txt")
     assert tum_seq.gt_valid.all()
-    for t, pose in zip(tum_seq.timestamps, tum_seq.gt_poses):
+    for t, pose in zip(tum_seq.timestamps, present(tum_seq.gt_poses)):
         k = int(np.argmin(np.abs(gt.timestamps - t)))
         assert abs(gt.timestamps[k] - t) < 0.006
         assert np.linalg.norm(pose[:3, 3] - gt.poses[k, :3, 3]) < 0.005
@@ -83,7 +84,8 @@ def test_tum_depth_matches_source_pixels(tum_seq: Sequence) -> None:
 
 def test_tum_two_frames_land_on_the_same_surface(tum_seq: Sequence) -> None:
     a, b = _world_points(tum_seq, 0), _world_points(tum_seq, 30)
-    moved = np.linalg.norm(tum_seq.gt_poses[30, :3, 3] - tum_seq.gt_poses[0, :3, 3])
+    gt = present(tum_seq.gt_poses)
+    moved = np.linalg.norm(gt[30, :3, 3] - gt[0, :3, 3])
     assert moved > 0.1  # the test means something: the camera moved
     dist, _ = cKDTree(a).query(b)
     assert np.median(dist) < 0.02, np.median(dist)
@@ -100,7 +102,7 @@ def test_replica_round_trip(replica_seq: Sequence) -> None:
     assert len(replica_seq) == 4 and replica_seq.meta.depth_scale == 6553.5
     np.testing.assert_array_equal(replica_seq.timestamps, [0, 1, 2, 3])
     traj = read_matrix_rows(REPLICA / "office0" / "traj.txt")
-    np.testing.assert_allclose(replica_seq.gt_poses, traj[:4], atol=1e-7)
+    np.testing.assert_allclose(present(replica_seq.gt_poses), traj[:4], atol=1e-7)
     assert replica_seq.gt_mesh_path is not None
     src, ours = read_ply(REPLICA / "office0_mesh.ply"), read_ply(replica_seq.gt_mesh_path)
     np.testing.assert_allclose(ours.vertices, src.vertices, atol=1e-6)

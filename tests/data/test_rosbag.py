@@ -15,6 +15,7 @@ from slamcore.errors import DataError
 from slamcore.formats.images import read_depth_units
 from slamcore.workflows.prepare import PrepareOptions, bag_topics, prepare
 from tests.cli.slam_subprocess import BARE_ENV, slam
+from tests.present import present
 
 SAMPLE = Sequence(bb.SAMPLE)
 
@@ -38,7 +39,7 @@ def _check_equal_to_sample(seq_dir: Path, n: int, depth_mm: bool = False) -> Non
     assert (a.width, a.height) == (b.width, b.height)
     np.testing.assert_allclose([a.fx, a.fy, a.cx, a.cy], [b.fx, b.fy, b.cx, b.cy], atol=1e-9)
     np.testing.assert_allclose(seq.timestamps, SAMPLE.timestamps[:n], atol=1e-9)
-    np.testing.assert_allclose(seq.gt_poses, SAMPLE.gt_poses[:n], atol=1e-9)
+    np.testing.assert_allclose(present(seq.gt_poses), present(SAMPLE.gt_poses)[:n], atol=1e-9)
     for i in range(n):
         name = f"{i:06d}.png"
         ours = seq.frame(i)

@@ -12,6 +12,7 @@ from slamcore.data.synthetic import default_intrinsics, generate_sequence, scene
 from slamcore.data.synthetic.sequence import SyntheticSequence, build_world
 from slamcore.errors import ConfigError
 from slamcore.geometry.rays import backproject, pixel_directions
+from tests.present import present
 
 W, H = 64, 48
 SCENES = ["warehouse", "office", "yard"]
@@ -136,9 +137,9 @@ def test_same_seed_same_bytes_other_seed_other_scene() -> None:
     a, b, c = make(7, True), make(7, True), make(8, True)
     for fa, fb in zip(a.frames, b.frames):
         assert fa.rgb.tobytes() == fb.rgb.tobytes() and fa.depth.tobytes() == fb.depth.tobytes()
-        assert fa.gt_pose.tobytes() == fb.gt_pose.tobytes()
+        assert present(fa.gt_pose).tobytes() == present(fb.gt_pose).tobytes()
     assert a.mesh.vertices.tobytes() == b.mesh.vertices.tobytes()
-    assert a.mesh.colors.tobytes() == b.mesh.colors.tobytes()
+    assert present(a.mesh.colors).tobytes() == present(b.mesh.colors).tobytes()
     assert a.mesh.vertices.shape != c.mesh.vertices.shape or not np.array_equal(
         a.mesh.vertices, c.mesh.vertices)
     clean = make(7, False)

@@ -20,6 +20,7 @@ from slamcore.geometry.quaternion import (
     rigid_mask,
 )
 from slamcore.geometry.rays import backproject, pixel_directions
+from tests.present import present
 
 
 def _random_quats(n: int, seed: int = 0) -> np.ndarray:
@@ -85,7 +86,7 @@ def test_so3_exp_log_inverse_and_small_angles() -> None:
 def test_so3_exp_gradient_is_finite_at_identity() -> None:
     w = torch.zeros(3, dtype=torch.float64, requires_grad=True)
     so3_exp(w).sum().backward()
-    assert torch.isfinite(w.grad).all()
+    assert torch.isfinite(present(w.grad)).all()
     # d/dw of R @ x at w = 0 is -[x]_x; check one column against the analytic value.
     x = torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64)
     jac = torch.autograd.functional.jacobian(lambda v: so3_exp(v) @ x, torch.zeros(3, dtype=torch.float64))

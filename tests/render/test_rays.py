@@ -11,6 +11,7 @@ from slamcore.geometry.lie import so3_exp
 from slamcore.geometry.rays import backproject
 from slamcore.render.rays import RayBundle, pixel_grid, rays_from_pixels, sample_pixels
 from slamcore.utils.runtime import make_generator
+from tests.present import present
 
 INTR = Intrinsics(width=16, height=12, fx=20.0, fy=22.0, cx=7.3, cy=5.6)
 
@@ -29,7 +30,7 @@ def test_rays_reach_the_backprojected_points_at_t_equal_depth() -> None:
     c2w = _pose()
     u, v = pixel_grid(INTR.height, INTR.width)
     rays = rays_from_pixels(INTR, c2w, u, v, rgb=rgb, depth=depth)
-    points = rays.origins + rays.dirs * rays.target_depth[:, None]
+    points = rays.origins + rays.dirs * present(rays.target_depth)[:, None]
     torch.testing.assert_close(points, backproject(INTR, depth, c2w))
     torch.testing.assert_close(rays.origins, c2w[:3, 3].expand(len(rays), 3))
     torch.testing.assert_close(rays.target_rgb, rgb.reshape(-1, 3))
@@ -72,7 +73,7 @@ def test_sample_pixels_rejects_impossible_requests() -> None:
 def test_bundle_select_cat_and_shape_checks() -> None:
     rays = RayBundle(torch.zeros(4, 3), torch.ones(4, 3), torch.rand(4, 3), torch.arange(4.0))
     both = RayBundle.cat([rays.select(slice(0, 1)), rays.select(torch.tensor([2, 3]))])
-    assert len(both) == 3 and both.target_depth.tolist() == [0.0, 2.0, 3.0]
+    assert len(both) == 3 and present(both.target_depth).tolist() == [0.0, 2.0, 3.0]
     assert RayBundle.cat([rays, RayBundle(torch.zeros(1, 3), torch.ones(1, 3))]).target_rgb is None
     with pytest.raises(ValueError):
         RayBundle(torch.zeros(4, 3), torch.ones(3, 3))

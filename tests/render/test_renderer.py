@@ -13,6 +13,7 @@ from slamcore.geometry.lie import apply_update, so3_exp
 from slamcore.render.rays import pixel_grid, rays_from_pixels
 from slamcore.render.renderer import render_image, render_rays
 from slamcore.utils.runtime import make_generator
+from tests.present import present
 from tests.render.analytic_fields import PlaneField, SphereField, TwoWallsField, sphere_depth
 
 INTR = Intrinsics(width=12, height=10, fx=10.0, fy=10.0, cx=5.5, cy=4.5)
@@ -96,8 +97,8 @@ def test_gradient_flows_to_the_pose() -> None:
     eps = 1e-6
     e = torch.tensor([0.0, 0.0, eps], dtype=torch.float64)
     fd = (mean_depth(tau.detach() + e) - mean_depth(tau.detach() - e)) / (2 * eps)
-    assert tau.grad[2].item() == pytest.approx(fd.item(), rel=1e-5)
-    assert tau.grad[2].item() == pytest.approx(-1.0, abs=0.05)  # moving forward shortens depth
+    assert present(tau.grad)[2].item() == pytest.approx(fd.item(), rel=1e-5)
+    assert present(tau.grad)[2].item() == pytest.approx(-1.0, abs=0.05)  # moving forward shortens depth
 
 
 def test_render_image_matches_render_rays_and_chunking() -> None:

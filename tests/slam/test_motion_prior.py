@@ -24,6 +24,7 @@ from slamcore.slam.motion_prior import (
     ground_reference,
 )
 from slamcore.slam.tracker import Tracker
+from tests.present import present
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 T = torch.float64
@@ -63,12 +64,12 @@ def test_first_frame_floor_gives_the_world_up() -> None:
     seq = Sequence(SAMPLE)
     f = seq.frame(0)
     up_cam = floor_normal_in_camera(f.depth, seq.meta.intrinsics)
-    true = f.gt_pose[:3, :3].T @ [0, 0, 1]  # world z in the camera frame
+    true = present(f.gt_pose)[:3, :3].T @ [0, 0, 1]  # world z in the camera frame
     assert math.degrees(math.acos(min(1.0, float(up_cam @ true)))) < 0.5
     ref = ground_reference(torch.as_tensor(f.gt_pose), f.depth, seq.meta.intrinsics)
     assert ref.source == "first-frame floor"
     assert float(ref.up[2]) > math.cos(math.radians(0.5))
-    assert float(ref.height) == pytest.approx(f.gt_pose[2, 3], abs=0.01)
+    assert float(ref.height) == pytest.approx(present(f.gt_pose)[2, 3], abs=0.01)
 
 
 def test_no_floor_falls_back_to_a_level_camera() -> None:
