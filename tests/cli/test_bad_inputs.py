@@ -44,7 +44,7 @@ class Case:
     no_output: str | None = None  # a path (relative to tmp) that must not be created
 
 
-def _seq(tmp: Path, edit: Callable[[Path], None] | None = None) -> Path:
+def _seq(tmp: Path, edit: Callable[[Path], object] | None = None) -> Path:
     """A copy of the bundled sample sequence with `edit` applied."""
     seq = tmp / "seq"
     shutil.copytree(SAMPLE, seq)
@@ -61,9 +61,15 @@ def _meta(change: Callable[[dict], object]) -> Callable[[Path], None]:
     return edit
 
 
-def _run_cmd(edit: Callable[[Path], None] | None = None, *extra: str) -> Callable[[Path], list[str]]:
+def _run_cmd(edit: Callable[[Path], object] | None = None, *extra: str) -> Callable[[Path], list[str]]:
     return lambda tmp: ["run", str(_seq(tmp, edit)), "-o", str(tmp / "run"), "--preset", "tiny",
                         *extra]
+
+
+def _folder_as_mesh(tmp: Path) -> list[str]:
+    """`slam eval` given a folder where the mesh should be."""
+    (tmp / "m").mkdir()
+    return ["eval", str(tmp / "m"), "--gt", str(tmp / "m")]
 
 
 def _sets(*items: str) -> Callable[[Path], list[str]]:
@@ -250,8 +256,7 @@ CASES = [
                                          "--preset", "tiny"], "/proc/slam-run"),
     # meshes
     Case("mesh-missing", _eval_mesh(None), "does not exist"),
-    Case("mesh-is-folder", lambda t: (t / "m").mkdir() or ["eval", str(t / "m"), "--gt",
-                                                           str(t / "m")],
+    Case("mesh-is-folder", _folder_as_mesh,
          "manifest.json does not exist"),
     Case("mesh-not-ply", _eval_mesh("hello"), "is not a PLY file"),
     Case("ply-bad-count", _eval_mesh(PLY_HEAD.replace("vertex 4", "vertex four") + PLY_BODY),

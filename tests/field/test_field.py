@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import pytest
 import torch
 
 from slamcore.config.presets import tiny
-from slamcore.config.sections import FieldConfig
+from slamcore.config.sections import Backend, FieldConfig
 from slamcore.field.field import SceneField
 from slamcore.field.protocol import FieldSample, SceneFieldProtocol
 from tests.field.conftest import available_backends
@@ -16,7 +17,7 @@ from tests.field.conftest import available_backends
 BOUNDS = torch.tensor([[-1.0, -0.5, 0.0], [1.0, 1.5, 1.0]])
 
 
-def _field(backend: str = "torch", **changes: object) -> SceneField:
+def _field(backend: Backend = "torch", **changes: Any) -> SceneField:
     cfg = tiny().field
     cfg = dataclasses.replace(cfg, encoding=dataclasses.replace(cfg.encoding, backend=backend),
                               **changes)
@@ -94,7 +95,7 @@ def test_bf16_mlps_stay_close() -> None:
 
 
 @pytest.mark.parametrize("backend", available_backends())
-def test_backends_give_the_same_field(backend: str) -> None:
+def test_backends_give_the_same_field(backend: Backend) -> None:
     pts = _points().double()
     ref, other = _field("torch").double(), _field(backend).double()
     grads = []

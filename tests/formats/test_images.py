@@ -10,6 +10,7 @@ import pytest
 
 from slamcore.errors import FormatError
 from slamcore.formats.images import read_depth, read_rgb, write_depth, write_rgb
+from tests.present import present
 
 
 def _rgb(h: int = 12, w: int = 17) -> np.ndarray:
@@ -28,7 +29,7 @@ def test_rgb_channel_order_is_rgb(tmp_path: Path) -> None:
     rgb = np.zeros((4, 4, 3), np.uint8)
     rgb[..., 0] = 255  # pure red
     write_rgb(tmp_path / "red.png", rgb)
-    bgr = cv2.imread(str(tmp_path / "red.png"))
+    bgr = present(cv2.imread(str(tmp_path / "red.png")))
     assert bgr[0, 0].tolist() == [0, 0, 255]
     assert read_rgb(tmp_path / "red.png")[0, 0].tolist() == [255, 0, 0]
 
@@ -52,7 +53,7 @@ def test_depth_round_trip_within_half_a_unit(tmp_path: Path, scale: float) -> No
     depth = np.random.default_rng(1).uniform(0.1, 9.0, (20, 30)).astype(np.float32)
     depth[3, 4] = 0.0
     write_depth(tmp_path / "d.png", depth, scale)
-    raw = cv2.imread(str(tmp_path / "d.png"), cv2.IMREAD_UNCHANGED)
+    raw = present(cv2.imread(str(tmp_path / "d.png"), cv2.IMREAD_UNCHANGED))
     assert raw.dtype == np.uint16
     back = read_depth(tmp_path / "d.png", scale)
     assert back.dtype == np.float32 and back[3, 4] == 0.0

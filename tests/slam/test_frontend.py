@@ -87,9 +87,10 @@ def test_build_frontend_by_name(pair: Sequence) -> None:
     assert isinstance(build_frontend(TrackingConfig(frontend="open3d"), pair.intrinsics),
                       OdometryFrontEnd)
     with pytest.raises(ConfigError, match="tracking.frontend"):
-        build_frontend(TrackingConfig(frontend="orb"), pair.intrinsics)
+        build_frontend(TrackingConfig(frontend="orb"), pair.intrinsics)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="tracking.frontend_method"):
-        build_frontend(TrackingConfig(frontend="open3d", frontend_method="icp"), pair.intrinsics)
+        build_frontend(TrackingConfig(frontend="open3d", frontend_method="icp"),  # type: ignore[arg-type]
+                       pair.intrinsics)
 
 
 def test_pyramid_criteria_run_coarse_to_fine(pair: Sequence) -> None:

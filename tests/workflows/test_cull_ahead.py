@@ -14,6 +14,7 @@ from slamcore.config import EvalConfig
 from slamcore.data.meta import read_meta
 from slamcore.formats.ply import read_ply
 from slamcore.formats.trajectory import read_tum
+from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.mesh.cull import cull_mesh
 from slamcore.workflows.cull_ahead import (
     CullAhead,
@@ -26,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sample_data"
 
 
-def _cameras() -> tuple[np.ndarray, object]:
+def _cameras() -> tuple[np.ndarray, Intrinsics]:
     poses = np.asarray(read_tum(SAMPLE / "groundtruth.tum").poses)[::8]
     return poses, read_meta(SAMPLE / "sequence.json").intrinsics
 
