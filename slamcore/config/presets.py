@@ -116,9 +116,11 @@ def realtime() -> SlamConfig:
     (the lost-frame test); the field maps with an 8-level 2^14 hash grid in short steps (3
     iterations of 512 rays) without the smoothness patch; Replica-like weights; each keyframe
     keeps half its pixels as rays (Co-SLAM keeps 5 % of a full-size frame), 1000 refinement
-    iterations fit them after the last frame, outside the live loop, and the trajectory is
-    smoothed under a constant-velocity motion prior after that (measurements: README "Why the
-    presets are set so" and "Drift: smoothing the trajectory")."""
+    iterations fit them after the last frame, outside the live loop, with a pose step after
+    each and the pose rate falling with the field's, and the trajectory is smoothed under a
+    constant-velocity motion prior after that (measurements: README "Why the presets are set
+    so", "Drift: smoothing the trajectory" and "Drift: the refinement steps the poses every
+    iteration")."""
     base = synthetic()
     enc = dataclasses.replace(base.field.encoding, n_levels=8, log2_table_size=14)
     return dataclasses.replace(
@@ -131,7 +133,8 @@ def realtime() -> SlamConfig:
                                      lr_rot=2e-3, lr_trans=2e-3, frontend="open3d"),
         mapping=dataclasses.replace(base.mapping, first_iterations=60, iterations=3,
                                     n_rays=512, min_current_rays=64, keyframe_ray_fraction=0.5,
-                                    final_iterations=1000),
+                                    final_iterations=1000, final_pose_update_every=1,
+                                    final_pose_lr_end=0.05),
         realtime=RealtimeConfig(enabled=True, working_width=320, working_height=240),
         smoothing=SmoothingConfig(enabled=True),
     )
@@ -142,25 +145,24 @@ def realtime_tum() -> SlamConfig:
     intensity) odometry with 40, 20 and 10 iterations from the coarsest pyramid level to the
     finest, each keyframe keeps Co-SLAM's 5 % of its pixels as rays (more did not lower the
     TUM trajectories' error and widened fr1/xyz's spread), and the final refinement
-    bundle-adjusts the keyframes with 3x the pose learning rate, a pose step after every one
-    of its 500 iterations and the pose rate falling with the field's (the same accuracy as
-    `realtime`'s 1000 iterations with a pose step every 5, in half the time; measurements:
-    README "Why the presets are set so" and "Drift")."""
+    bundle-adjusts the keyframes with 3x the pose learning rate for 500 iterations (on TUM
+    the same accuracy as 1000 iterations with a pose step every 5, in half the time;
+    measurements: README "Why the presets are set so" and "Drift")."""
     base = realtime()
     return dataclasses.replace(
         base, preset="realtime-tum",
         tracking=dataclasses.replace(base.tracking, frontend_method="hybrid",
                                      frontend_iterations=40),
         mapping=dataclasses.replace(base.mapping, pose_lr_rot=3e-3, pose_lr_trans=3e-3,
-                                    keyframe_ray_fraction=0.05, final_iterations=500,
-                                    final_pose_update_every=1, final_pose_lr_end=0.05))
+                                    keyframe_ray_fraction=0.05, final_iterations=500))
 
 
 def quick() -> SlamConfig:
     """The default for the generator's sequences, so for the bundled `sample_data/` (issue
     17: a bare `slam run` in well under a minute on 2 cores): the `realtime` budget with
     every frame processed (offline, at most 320x240) and a 300-iteration final refinement
-    (`realtime`'s 1000 take about as long again as the rest of the sample's run). The Co-SLAM
+    on `realtime`'s pose schedule (`realtime`'s 1000 iterations take about as long again as
+    the rest of the sample's run). The Co-SLAM
     budget and the long refinement are the `synthetic` preset (opt-in: the benchmarks use
     it). Measured in the README's preset table."""
     base = realtime()

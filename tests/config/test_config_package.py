@@ -57,14 +57,18 @@ def test_preset_values_follow_the_design() -> None:
     assert not any(preset(n).smoothing.enabled
                    for n in ("tum", "replica", "scannet", "synthetic"))
     # README "Design notes", final refinement (its iterations per preset), and "Drift: the refinement
-    # steps the poses every iteration": only realtime-tum has its own pose schedule
+    # steps the poses every iteration": the realtime presets (quick among them) step the poses
+    # after every refinement iteration at a falling rate, the others every pose_update_every
     refinement = {n: preset(n).mapping.final_iterations for n in PRESETS}
     assert refinement == {"replica": 0, "tum": 0, "scannet": 0, "synthetic": 3000, "tiny": 0,
                           "realtime": 1000, "realtime-tum": 500, "quick": 300}
-    rt = preset("realtime-tum").mapping
-    assert (rt.final_pose_update_every, rt.final_pose_lr_end, rt.pose_lr_rot) == (1, 0.05, 3e-3)
+    own = ("realtime", "realtime-tum", "quick")
     assert all((preset(n).mapping.final_pose_update_every, preset(n).mapping.final_pose_lr_end)
-               == (0, 1.0) for n in PRESETS if n != "realtime-tum")
+               == (1, 0.05) for n in own)
+    assert all((preset(n).mapping.final_pose_update_every, preset(n).mapping.final_pose_lr_end)
+               == (0, 1.0) for n in PRESETS if n not in own)
+    assert preset("realtime-tum").mapping.pose_lr_rot == 3e-3
+    assert preset("realtime").mapping.pose_lr_rot == preset("quick").mapping.pose_lr_rot == 1e-3
 
 
 def test_scannet_preset_is_coslams_scannet_config() -> None:
