@@ -7,11 +7,12 @@ process per setting (GNU OpenMP reads its settings once, when torch loads it), a
 SEQUENCE: a prepared folder, or a dataset `slam prepare` reads (default: TUM fr1/rpy, 150
 frames, from ../shared/data). Each run is `slam run SEQ -o RUN --realtime --offline --force`
 at the machine's default threads. Settings: `default` (what `slam` sets when the user sets
-nothing: slamcore/workflows/openmp.py), `passive` (OMP_WAIT_POLICY=PASSIVE: sleep at once), `active` (OMP_WAIT_POLICY=ACTIVE: spin for minutes), or a number N
-(GOMP_SPINCOUNT=N: spin N times, about N / 100,000 ms, then sleep). `--concurrent K` starts K
-copies of each run at once (a busy machine: K x threads on the cores). Prints the wall clock of
-the whole command, the frame loop's seconds and frames/s, the final refinement's seconds and
-the ATE RMSE (rigid alignment, as evo_ape -a) of every run.
+nothing: slamcore/workflows/openmp.py), `passive` (OMP_WAIT_POLICY=PASSIVE: sleep at once),
+`active` (OMP_WAIT_POLICY=ACTIVE: spin for minutes), or a number N (GOMP_SPINCOUNT=N: spin N
+times, about N / 100,000 ms, then sleep). `--concurrent K` starts K copies of each run at
+once (a busy machine: K x threads on the cores). Prints the wall clock of the whole command,
+the frame loop's seconds and frames/s, the final refinement's seconds and the ATE RMSE
+(rigid alignment, as evo_ape -a) of every run.
 """
 
 from __future__ import annotations
@@ -30,11 +31,11 @@ from pathlib import Path
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import read_tum
+from slamcore.workflows.openmp import WAIT_VARIABLES
 from slamcore.workflows.prepare import prepare
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SLAM = Path(sys.executable).parent / "slam"
-WAIT_VARIABLES = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")
 
 
 @dataclass(frozen=True)
