@@ -162,9 +162,9 @@ def quick() -> SlamConfig:
     17: a bare `slam run` in well under a minute on 2 cores): the `realtime` budget with
     every frame processed (offline, at most 320x240) and a 300-iteration final refinement
     on `realtime`'s pose schedule (`realtime`'s 1000 iterations take about as long again as
-    the rest of the sample's run). The Co-SLAM
-    budget and the long refinement are the `synthetic` preset (opt-in: the benchmarks use
-    it). Measured in the README's preset table."""
+    the rest of the sample's run). The Co-SLAM budget and the long refinement are the
+    `synthetic` preset (opt-in: the benchmarks use it). Measured in the README's preset
+    table."""
     base = realtime()
     return dataclasses.replace(
         base, preset="quick",

@@ -18,13 +18,12 @@ from slamcore.slam.smoothness import SmoothnessTerm
 from slamcore.slam.system import Mode, SlamSystem
 from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
+from tests.present import present
 
 
 def gt_pose(seq: Sequence, index: int) -> Tensor:
     """Frame `index`'s ground-truth c2w pose, float32. Shape: (4, 4)."""
-    gt = seq.gt_poses
-    assert gt is not None, "the sequence has no ground truth"
-    return torch.from_numpy(gt[index]).float()
+    return torch.from_numpy(present(seq.gt_poses)[index]).float()
 
 
 def tiny_system(cfg: SlamConfig, sequence: Path, mode: Mode = Mode.MAP
