@@ -20,13 +20,18 @@ class FieldSample:
     color: Tensor
 
 
-class SceneFieldProtocol(Protocol):
+class SdfFieldProtocol(Protocol):
+    """A signed distance field over world points (metres): what the SDF-only consumers
+    (first-surface search, normals, frame-to-model alignment) need."""
+
+    def sdf(self, points: Tensor) -> Tensor:
+        """SDF alone (cheaper: no colour decoder). Shape: (N, 3) -> (N,)."""
+        ...
+
+
+class SceneFieldProtocol(SdfFieldProtocol, Protocol):
     """A signed distance + colour field over world points (metres)."""
 
     def query(self, points: Tensor) -> FieldSample:
         """Shape: points (N, 3) -> FieldSample with N values."""
-        ...
-
-    def sdf(self, points: Tensor) -> Tensor:
-        """SDF alone (cheaper: no colour decoder). Shape: (N, 3) -> (N,)."""
         ...

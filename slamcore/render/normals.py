@@ -9,11 +9,11 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from slamcore.field.protocol import SceneFieldProtocol
+from slamcore.field.protocol import SdfFieldProtocol
 from slamcore.utils.runtime import chunks
 
 
-def sdf_normals(field: SceneFieldProtocol, points: Tensor, chunk: int = 65536) -> Tensor:
+def sdf_normals(field: SdfFieldProtocol, points: Tensor, chunk: int = 65536) -> Tensor:
     """Unit gradients of the field's SDF at `points` (zero where the gradient vanishes),
     `chunk` points at a time; works inside `torch.no_grad()` and returns detached values.
 

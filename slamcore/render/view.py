@@ -13,7 +13,7 @@ import torch
 from torch import Tensor
 
 from slamcore.config.sections import RenderConfig
-from slamcore.field.protocol import SceneFieldProtocol
+from slamcore.field.protocol import SceneFieldProtocol, SdfFieldProtocol
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.render.normals import sdf_normals
 from slamcore.render.rays import pixel_grid, rays_from_pixels
@@ -68,7 +68,7 @@ def render_view(field: SceneFieldProtocol, intr: Intrinsics, c2w: Tensor, cfg: R
     return View(rgb=rgb, depth=depth, normal=normal)
 
 
-def first_surface_depth(field: SceneFieldProtocol, origins: Tensor, dirs: Tensor, near: float,
+def first_surface_depth(field: SdfFieldProtocol, origins: Tensor, dirs: Tensor, near: float,
                         far: float, step: float, max_points: int, segment: int = 24) -> Tensor:
     """Depth of each ray's first + to - SDF change on samples `step` apart in [near, far]
     (linearly interpolated between the two bracketing samples), 0 where there is none;
@@ -101,7 +101,7 @@ def first_surface_depth(field: SceneFieldProtocol, origins: Tensor, dirs: Tensor
     return out
 
 
-def _sdf_along(field: SceneFieldProtocol, origins: Tensor, dirs: Tensor, t: Tensor,
+def _sdf_along(field: SdfFieldProtocol, origins: Tensor, dirs: Tensor, t: Tensor,
                max_points: int) -> Tensor:
     """The SDF at depths `t` along each ray, at most `max_points` queries at once.
     Shape: origins, dirs (R, 3), t (n,) -> (R, n)."""

@@ -14,6 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from slamcore.config import MappingConfig
+from slamcore.field.field import SceneField
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.slam.adam import Adam
 from slamcore.slam.frames import FrameTensors, PixelSample, sample_pixels
@@ -55,7 +56,7 @@ def cosine_decay(done: int, total: int, end: float) -> float:
 class Mapper:
     """Owns the field optimiser; keyframe poses are optimised in each bundle adjustment."""
 
-    def __init__(self, cfg: MappingConfig, field: nn.Module, objective: Objective,
+    def __init__(self, cfg: MappingConfig, field: SceneField, objective: Objective,
                  smoothness: SmoothnessTerm, intrinsics: Intrinsics,
                  generator: torch.Generator) -> None:
         self.cfg = cfg
@@ -85,7 +86,7 @@ class Mapper:
         total = self.cfg.first_iterations
         for it in range(1, total + 1):
             s = sample_pixels(frame, self.intrinsics, self.cfg.n_rays, 0, self.generator)
-            terms = self.objective(self.field, pose, s.dirs, s.rgb, s.depth, self.generator)  # type: ignore[arg-type]
+            terms = self.objective(self.field, pose, s.dirs, s.rgb, s.depth, self.generator)
             self._step_field(terms.total)
             loss = terms.total.detach()
             if on_step is not None:
@@ -156,14 +157,14 @@ class Mapper:
         of the current frame's (the last pose). Shape: poses (K [+ 1], 4, 4)."""
         if frame is None:
             kf = keyframes.sample(self.cfg.n_rays, self.generator)
-            terms = self.objective(self.field, poses[kf.keyframe], kf.dirs, kf.rgb, kf.depth,  # type: ignore[arg-type]
+            terms = self.objective(self.field, poses[kf.keyframe], kf.dirs, kf.rgb, kf.depth,
                                    self.generator)
             return terms.total
         kf = keyframes.sample(self.cfg.n_rays - n_cur, self.generator)
         cur: PixelSample = sample_pixels(frame, self.intrinsics, n_cur, 0, self.generator)
         cur_id = torch.full((n_cur,), len(poses) - 1, dtype=torch.long, device=kf.depth.device)
         ray_pose = poses[torch.cat([kf.keyframe, cur_id])]
-        terms = self.objective(self.field, ray_pose, torch.cat([kf.dirs, cur.dirs]),  # type: ignore[arg-type]
+        terms = self.objective(self.field, ray_pose, torch.cat([kf.dirs, cur.dirs]),
                                torch.cat([kf.rgb, cur.rgb]), torch.cat([kf.depth, cur.depth]),
                                self.generator)
         return terms.total

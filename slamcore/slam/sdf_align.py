@@ -19,7 +19,7 @@ import torch
 from torch import Tensor
 
 from slamcore.config import TrackingConfig
-from slamcore.field.protocol import SceneFieldProtocol
+from slamcore.field.protocol import SdfFieldProtocol
 from slamcore.geometry.lie import apply_update, nearest_rigid
 
 log = logging.getLogger(__name__)
@@ -79,7 +79,7 @@ def huber_cost(r: Tensor, delta: float) -> Tensor:
     return torch.where(a <= delta, 0.5 * r * r, delta * (a - 0.5 * delta))
 
 
-def sdf_and_gradient(field: SceneFieldProtocol, points: Tensor) -> tuple[Tensor, Tensor]:
+def sdf_and_gradient(field: SdfFieldProtocol, points: Tensor) -> tuple[Tensor, Tensor]:
     """SDF values and spatial gradients (through the encoding kernels' point gradients).
 
     Shape: points (N, 3) -> sdf (N,), grad (N, 3)."""
@@ -96,7 +96,7 @@ class SdfAligner:
     def __init__(self, settings: SdfAlignSettings) -> None:
         self.s = settings
 
-    def _linearise(self, field: SceneFieldProtocol, points: Tensor, pose: Tensor) -> _Linearised:
+    def _linearise(self, field: SdfFieldProtocol, points: Tensor, pose: Tensor) -> _Linearised:
         x = points @ pose[:3, :3].T + pose[:3, 3]
         r, g = sdf_and_gradient(field, x)
         band = (r.abs() < self.s.band) & torch.isfinite(r) & torch.isfinite(g).all(-1)
@@ -111,7 +111,7 @@ class SdfAligner:
         cost = torch.where(band, huber_cost(r, self.s.huber), edge).sum() / n
         return _Linearised(cost, jw.T @ jac / n, jw.T @ r / n, band.sum())
 
-    def align(self, field: SceneFieldProtocol, points: Tensor, guess: Tensor) -> SdfAlignResult:
+    def align(self, field: SdfFieldProtocol, points: Tensor, guess: Tensor) -> SdfAlignResult:
         """LM from `guess`; a step is kept only when it lowers the cost on the same points.
 
         Shape: points (N, 3) camera frame, metres; guess (4, 4) c2w."""

@@ -13,9 +13,10 @@ from enum import Enum
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from slamcore.config import SlamConfig
+from slamcore.field.field import SceneField
 from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.lie import nearest_rigid
@@ -73,7 +74,7 @@ def is_held_out(index: int, every: int) -> bool:
 class SlamSystem:
     """Tracker + mapper + keyframes + pose graph, driven one frame at a time."""
 
-    def __init__(self, cfg: SlamConfig, field: nn.Module, intrinsics: Intrinsics,
+    def __init__(self, cfg: SlamConfig, field: SceneField, intrinsics: Intrinsics,
                  bounds: Tensor, generator: torch.Generator, mode: Mode) -> None:
         self.cfg = cfg
         self.field = field
@@ -81,7 +82,7 @@ class SlamSystem:
         self.mode = mode
         self.generator = generator
         objective = Objective(cfg.render, cfg.losses, cfg.field.truncation)
-        self.tracker = Tracker(cfg.tracking, field, objective, intrinsics, generator)  # type: ignore[arg-type]
+        self.tracker = Tracker(cfg.tracking, field, objective, intrinsics, generator)
         self.frontend = build_frontend(cfg.tracking, intrinsics)
         self.mapper = Mapper(cfg.mapping, field, objective,
                              SmoothnessTerm(cfg.losses, bounds),

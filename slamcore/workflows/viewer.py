@@ -14,14 +14,13 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.data.sequence import Sequence
 from slamcore.errors import ConfigError
-from slamcore.field.field import SceneField
 from slamcore.formats.images import rgb_to_uint8
 from slamcore.slam.system import SlamSystem
 from slamcore.workflows.mesh import field_mesh, keyframe_points
@@ -118,7 +117,7 @@ class RerunViewer:
 
     def _mesh(self, system: SlamSystem, bounds: NDArray[np.float64]) -> None:
         voxel = float(np.ptp(bounds, axis=0).max()) / self.opts.mesh_cells
-        mesh = field_mesh(cast(SceneField, system.field), bounds, voxel, 65536, _observed(system), 2 * voxel)
+        mesh = field_mesh(system.field, bounds, voxel, 65536, _observed(system), 2 * voxel)
         if mesh.is_empty:
             return
         colours = None if mesh.colors is None else rgb_to_uint8(mesh.colors)

@@ -42,8 +42,8 @@ def test_help_imports_neither_torch_nor_open3d(args: tuple[str, ...]) -> None:
     proc = subprocess.run([sys.executable, "-c", PROBE, *args, "--help"], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    lines = dict(line.split(" ", 1) if " " in line else (line, "")
-                 for line in proc.stdout.splitlines() if line.startswith(("CPU", "LOADED")))
+    lines = {head: tail for head, _, tail in (line.partition(" ")
+             for line in proc.stdout.splitlines() if line.startswith(("CPU", "LOADED")))}
     assert lines["LOADED"].split() == [], lines["LOADED"]
     assert float(lines["CPU"]) < 1.0  # CPU time, so a busy machine does not make it flaky
 

@@ -13,6 +13,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
 from slamcore.data.sequence import Sequence
@@ -150,13 +153,11 @@ def write_bag(path: Path, spec: BagSpec = BagSpec()) -> Path:
     made beside and the storage file returned), or a folder name (ROS 2 sqlite3 folder)."""
     ros1 = path.suffix == ".bag"
     ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    writer: Writer1 | Writer2
     if ros1:
-        from rosbags.rosbag1 import Writer as Writer1
         writer = Writer1(path)
         ser = ts.serialize_ros1
     else:
-        from rosbags.rosbag2 import StoragePlugin
-        from rosbags.rosbag2 import Writer as Writer2
         plugin = StoragePlugin.MCAP if path.suffix == ".mcap" else StoragePlugin.SQLITE3
         folder = path.with_suffix("") if path.suffix else path
         writer = Writer2(folder, version=9, storage_plugin=plugin)

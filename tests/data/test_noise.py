@@ -49,7 +49,8 @@ def test_noise_std_follows_the_model(z: float) -> None:
     out = add_depth_noise(_plane(z), INTR, np.random.default_rng(1)).astype(np.float64)
     res = out[out > 0] - z
     # axial Gaussian then uniform-ish quantisation error (Sheppard): var = s^2 + q^2 / 12
-    expected = np.sqrt(axial_sigma(z) ** 2 + disparity_step(z) ** 2 / 12)
+    depth = np.array(z)
+    expected = np.sqrt(axial_sigma(depth) ** 2 + disparity_step(depth) ** 2 / 12)
     assert res.std() == pytest.approx(expected, rel=0.12)
     assert abs(res.mean()) < 0.2 * expected  # zero-mean-ish
 
@@ -71,7 +72,7 @@ def test_quantisation_levels_are_disparity_steps() -> None:
     bf = DepthNoiseModel().baseline * DepthNoiseModel().focal
     disp = bf / q * 8
     np.testing.assert_allclose(disp, np.round(disp), atol=1e-6)
-    assert np.abs(q - z).max() <= disparity_step(3.0) / 2 * 1.01
+    assert np.abs(q - z).max() <= disparity_step(np.array(3.0)) / 2 * 1.01
     assert quantise_depth(np.zeros(3)).tolist() == [0.0, 0.0, 0.0]
 
 

@@ -111,7 +111,7 @@ def test_replica_round_trip(replica_seq: Sequence) -> None:
 
 def test_replica_depth_lies_on_the_gt_mesh(replica_seq: Sequence) -> None:
     o3d = pytest.importorskip("open3d")
-    mesh = read_ply(replica_seq.gt_mesh_path)
+    mesh = read_ply(present(replica_seq.gt_mesh_path))
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
                         o3d.core.Tensor(mesh.faces.astype(np.uint32)))

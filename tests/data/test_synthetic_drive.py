@@ -9,12 +9,12 @@ import open3d.core as o3c
 import pytest
 
 from slamcore.data.synthetic.scenes import SCENES
-from slamcore.data.synthetic.sequence import build_world
+from slamcore.data.synthetic.sequence import World, build_world
 from slamcore.data.synthetic.trajectory import FPS, camera_rotations, loop_path, trajectory
 from slamcore.geometry.quaternion import is_rigid, rotation_angle
 
 
-def _drive(name: str, seed: int, n: int) -> tuple[np.ndarray, object]:
+def _drive(name: str, seed: int, n: int) -> tuple[np.ndarray, World]:
     world = build_world(name, seed)
     path = loop_path(world.spec.waypoints)
     return trajectory(path, n, world.spec.profile, np.random.default_rng(seed)), world

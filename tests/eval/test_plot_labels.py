@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 
 from slamcore.eval.plots import (
     ERROR_LABEL,
@@ -27,7 +28,7 @@ PNG = b"\x89PNG"
 
 
 def _texts(fig: Figure) -> list[str]:
-    return [t.get_text() for t in fig.findobj(lambda a: hasattr(a, "get_text"))]
+    return [t.get_text() for t in fig.findobj(Text)]
 
 
 def _handheld(up: int) -> Trajectory:
@@ -88,7 +89,7 @@ def test_error_figure_has_two_views_a_colour_bar_and_the_direction() -> None:
     colour_bars = [ax for ax in fig.axes if not ax.images]
     assert len(colour_bars) == 1
     assert colour_bars[0].get_ylabel() == f"{ERROR_LABEL} (clipped at 5)"
-    assert "estimate -> ground truth" in fig._suptitle.get_text()  # type: ignore[union-attr]
+    assert "estimate -> ground truth" in fig.get_suptitle()
     # the two renders differ (two viewpoints) and both show the mesh (not blank white)
     a, b = (np.asarray(ax.images[0].get_array()) for ax in images)
     assert not np.array_equal(a, b) and (a < 255).any() and (b < 255).any()

@@ -38,7 +38,9 @@ def test_single_activation_and_one_layer() -> None:
     one = MLP(5, 32, 1, 3, "relu")
     assert _sequence(one) == ["linear"] and one.widths == (5, 3)
     x = torch.randn(4, 5)
-    torch.testing.assert_close(one(x), x @ one.net[0].weight.T)
+    linear = one.net[0]
+    assert isinstance(linear, nn.Linear)
+    torch.testing.assert_close(one(x), x @ linear.weight.T)
 
 
 def test_activation_values() -> None:

@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 import torch
+from torch import nn
 
 from slamcore.config.presets import tiny
 from slamcore.config.sections import Backend, FieldConfig
@@ -48,8 +49,10 @@ def test_colour_uses_geo_features() -> None:
     field = _field()
     pts = _points(8)
     base = field.query(pts).color
+    last = field.sdf_net.net[-1]
+    assert isinstance(last, nn.Linear)
     with torch.no_grad():
-        field.sdf_net.net[-1].weight[1:].mul_(3.0)  # change the geo features only
+        last.weight[1:].mul_(3.0)  # change the geo features only
     assert not torch.allclose(field.query(pts).color, base)
 
 

@@ -10,6 +10,7 @@ import pytest
 from slamcore.errors import FormatError
 from slamcore.formats.ply import read_ply, write_ply
 from slamcore.geometry.meshdata import TriangleMesh
+from tests.present import present
 
 
 def _mesh(colors: bool = True) -> TriangleMesh:
@@ -38,7 +39,7 @@ def test_ascii_read(tmp_path: Path) -> None:
              "property float y", "property float z", "property uchar red",
              "property uchar green", "property uchar blue", "element face 4",
              "property list uchar int vertex_indices", "end_header"]
-    lines += [" ".join(map(str, [*v, *c])) for v, c in zip(mesh.vertices, mesh.colors)]
+    lines += [" ".join(map(str, [*v, *c])) for v, c in zip(mesh.vertices, present(mesh.colors))]
     lines += ["3 " + " ".join(map(str, f)) for f in mesh.faces]
     (tmp_path / "a.ply").write_text("\n".join(lines) + "\n")
     back = read_ply(tmp_path / "a.ply")
@@ -52,14 +53,15 @@ def test_written_ply_opens_in_open3d_and_trimesh(tmp_path: Path) -> None:
     write_ply(tmp_path / "m.ply", mesh)
     import trimesh
 
-    tm = trimesh.load(tmp_path / "m.ply", process=False)
+    tm = trimesh.load_mesh(tmp_path / "m.ply", process=False)
     np.testing.assert_allclose(tm.vertices, mesh.vertices, atol=1e-7)
     np.testing.assert_array_equal(tm.faces, mesh.faces)
     o3d = pytest.importorskip("open3d")
     om = o3d.io.read_triangle_mesh(str(tmp_path / "m.ply"))
     np.testing.assert_allclose(np.asarray(om.vertices), mesh.vertices, atol=1e-7)
     np.testing.assert_array_equal(np.asarray(om.triangles), mesh.faces)
-    np.testing.assert_allclose(np.asarray(om.vertex_colors) * 255, mesh.colors, atol=0.5)
+    np.testing.assert_allclose(np.asarray(om.vertex_colors) * 255, present(mesh.colors),
+                               atol=0.5)
 
 
 def test_reads_open3d_written_ply(tmp_path: Path) -> None:

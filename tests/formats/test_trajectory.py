@@ -38,7 +38,7 @@ def test_tum_reader_matches_evo(tmp_path: Path) -> None:
     pytest.importorskip("evo")
     from evo.tools import file_interface
 
-    traj = Trajectory(timestamps=np.arange(4) * 0.1, poses=_poses(4, seed=3))
+    traj = Trajectory(timestamps=np.arange(4, dtype=np.float64) * 0.1, poses=_poses(4, seed=3))
     write_tum(tmp_path / "t.tum", traj)
     evo_traj = file_interface.read_tum_trajectory_file(str(tmp_path / "t.tum"))
     np.testing.assert_allclose(np.stack(evo_traj.poses_se3), traj.poses, atol=1e-8)

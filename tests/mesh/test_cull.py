@@ -112,7 +112,7 @@ def test_none_keeps_the_mesh_and_bad_inputs_are_errors() -> None:
     with pytest.raises(DataError, match="poses"):  # before any splitting
         cull_mesh(mesh, np.eye(4), INTR, mode="occlusion", max_edge=0.1)
     with pytest.raises(DataError, match="depth maps"):
-        visible_vertices(mesh, EYE, INTR, mode="occlusion", depth_maps=np.zeros((1, 5, 5)))
+        visible_vertices(mesh, EYE, INTR, mode="occlusion", depth_maps=np.zeros((1, 5, 5), np.float32))
 
 
 def test_real_replica_mesh_occlusion_is_a_subset_of_frustum() -> None:
@@ -185,7 +185,7 @@ def test_splitting_only_triangles_in_view_keeps_the_same_faces_in_the_same_order
     intr = Intrinsics(width=64, height=48, fx=48.0, fy=48.0, cx=31.5, cy=23.5)
     whole = subdivide(floor, 0.1)
     seen = visible_vertices(whole, poses, intr, "occlusion")
-    want = keep_faces(whole, seen[whole.faces].any(axis=1))
+    want = keep_faces(whole, np.any(seen[whole.faces], axis=1))
     got = cull_mesh(floor, poses, intr, "occlusion", max_edge=0.1)
     assert 0 < len(got.faces) < len(whole.faces) / 20
     np.testing.assert_array_equal(got.vertices, want.vertices)

@@ -120,9 +120,9 @@ def test_coslam_band_drops_faces_of_steep_spurious_crossings() -> None:
     assert (near_flip & (np.abs(everything.vertices[:, 2]) > 0.4)).any()
     banded = extract_mesh(sdf, BOUNDS, VOXEL, band=0.3)
     assert np.abs(banded.vertices[:, 2]).max() < 1e-6  # only the plane is left
-    area = 0.5 * np.linalg.norm(np.cross(*(banded.vertices[banded.faces[:, k]]
-                                           - banded.vertices[banded.faces[:, 0]]
-                                           for k in (1, 2))), axis=1).sum()
+    corner = banded.vertices[banded.faces[:, 0]]
+    edge1, edge2 = (banded.vertices[banded.faces[:, k]] - corner for k in (1, 2))
+    area = 0.5 * np.linalg.norm(np.cross(edge1, edge2), axis=1).sum()
     assert area == pytest.approx(4.0, rel=0.05)  # the whole 2 x 2 m plane
     with pytest.raises(EvaluationError, match="no cube"):
         extract_mesh(lambda p: np.where(p[:, 0] > 0, 1.0, -1.0), BOUNDS, VOXEL, band=0.3)

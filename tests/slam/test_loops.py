@@ -98,7 +98,9 @@ def test_a_verified_loop_is_accepted() -> None:
     assert closer.records[-1].verified and closer.records[-1].accepted
     assert float(corrected[2, 0, 3].abs()) < 0.03  # pulled back towards keyframe 0
     summary = closer.summary()
-    assert summary["accepted"] == 1 and summary["edges"][0]["source"] == 2
+    edges = summary["edges"]
+    assert isinstance(edges, list)
+    assert summary["accepted"] == 1 and edges[0]["source"] == 2
 
 
 class Killed(BaseException):

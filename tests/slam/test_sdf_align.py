@@ -11,6 +11,7 @@ import torch
 from torch import Tensor
 
 from slamcore.config import TrackingConfig, preset
+from slamcore.config.sections import TrackingMethod
 from slamcore.errors import ConfigError
 from slamcore.field.protocol import FieldSample
 from slamcore.geometry.intrinsics import Intrinsics
@@ -129,7 +130,7 @@ def test_method_is_validated() -> None:
         tracking_stages("icp")
 
 
-def _fitted(tiny_sequence: Path, method: str) -> tuple[Tracker, FrameTensors, Tensor]:
+def _fitted(tiny_sequence: Path, method: TrackingMethod) -> tuple[Tracker, FrameTensors, Tensor]:
     torch.manual_seed(0)
     cfg = preset("tiny")
     cfg = dataclasses.replace(

@@ -437,7 +437,7 @@ def test_a_live_run_drops_the_frames_it_was_too_slow_for(tiny_sequence: Path,
     # dropped, and 11, the newest, is processed.
     fast = tmp_path / "fast"
     shutil.copytree(tiny_sequence, fast)
-    stamps = np.arange(12) * 1e-5
+    stamps = np.arange(12, dtype=np.float64) * 1e-5
     (fast / "timestamps.txt").write_text(format_timestamps(stamps))
     gt = read_tum(fast / "groundtruth.tum")
     write_tum(fast / "groundtruth.tum", Trajectory(stamps, gt.poses))
