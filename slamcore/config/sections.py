@@ -197,6 +197,8 @@ class MappingConfig:
     final_pose_update_every: int = setting(0, ge=0)
     #: ... and the pose learning rates fall on the same cosine to `pose_lr * final_pose_lr_end`.
     final_pose_lr_end: float = setting(1.0, gt=0, le=1)
+    #: Rays an iteration of the refinement draws from the keyframes; 0 = `n_rays`.
+    final_n_rays: int = setting(0, ge=0)
     #: Hold out every n-th frame (indices n-1, 2n-1, ...) from mapping, for view-synthesis
     #: evaluation: tracked (its pose is estimated) but never mapped nor a keyframe; 0 = none.
     holdout_every: int = setting(0, ge=0)

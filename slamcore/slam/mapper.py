@@ -152,15 +152,17 @@ class Mapper:
         return poses.current().detach(), float(loss)  # one host synchronisation
 
     def _ba_loss(self, poses: Tensor, keyframes: KeyframeStore,
-                 frame: FrameTensors | None = None, n_cur: int = 0) -> Tensor:
-        """Loss on rays from the keyframes (pose k for keyframe k) and, with `frame`, `n_cur`
-        of the current frame's (the last pose). Shape: poses (K [+ 1], 4, 4)."""
+                 frame: FrameTensors | None = None, n_cur: int = 0, n_rays: int = 0) -> Tensor:
+        """Loss on `n_rays` rays (0: `mapping.n_rays`) from the keyframes (pose k for
+        keyframe k) and, with `frame`, `n_cur` of them from the current frame (the last
+        pose). Shape: poses (K [+ 1], 4, 4)."""
+        n_rays = n_rays or self.cfg.n_rays
         if frame is None:
-            kf = keyframes.sample(self.cfg.n_rays, self.generator)
+            kf = keyframes.sample(n_rays, self.generator)
             terms = self.objective(self.field, poses[kf.keyframe], kf.dirs, kf.rgb, kf.depth,
                                    self.generator)
             return terms.total
-        kf = keyframes.sample(self.cfg.n_rays - n_cur, self.generator)
+        kf = keyframes.sample(n_rays - n_cur, self.generator)
         cur: PixelSample = sample_pixels(frame, self.intrinsics, n_cur, 0, self.generator)
         cur_id = torch.full((n_cur,), len(poses) - 1, dtype=torch.long, device=kf.depth.device)
         ray_pose = poses[torch.cat([kf.keyframe, cur_id])]
@@ -278,7 +280,8 @@ class Refinement:
         try:
             final, loss = self.mapper._joint(self.poses, self.done, self.iterations,
                                              lambda poses: self.mapper._ba_loss(
-                                                 poses, self.keyframes), step)
+                                                 poses, self.keyframes,
+                                                 n_rays=self.mapper.cfg.final_n_rays), step)
         finally:
             for group, lr in zip(self.mapper.optimizer.param_groups, self.base_lr):
                 group["lr"] = lr

@@ -11,6 +11,7 @@ import torch
 
 from slamcore.config import preset
 from slamcore.slam.frames import FrameTensors
+from slamcore.slam.keyframes import KeyframeRays, KeyframeStore
 from slamcore.slam.mapper import cosine_decay, relative_change
 from slamcore.slam.system import SlamSystem
 from tests.slam.fitted import gt_pose, tiny_system
@@ -102,3 +103,22 @@ def test_the_refinement_steps_the_poses_at_its_own_interval_on_a_falling_rate(
         assert float(moved[1:].min()) > 1e-4
     rates = [group["lr"] for group in refinement.poses.optimizer.param_groups]
     assert rates == pytest.approx([1e-3, 2e-3])
+
+
+@pytest.mark.parametrize("final_n_rays", [0, 40])
+def test_the_refinement_draws_final_n_rays_rays_an_iteration(
+        tiny_sequence: Path, monkeypatch: pytest.MonkeyPatch, final_n_rays: int) -> None:
+    """mapping.final_n_rays sets the refinement's batch; 0 keeps mapping.n_rays (256 here),
+    which the mapping steps of the frame loop use either way."""
+    system = _mapped(tiny_sequence, final_n_rays=final_n_rays)
+    drawn: list[int] = []
+    sample = KeyframeStore.sample
+
+    def spy(store: KeyframeStore, n: int, generator: torch.Generator) -> KeyframeRays:
+        drawn.append(n)
+        return sample(store, n, generator)
+
+    monkeypatch.setattr(KeyframeStore, "sample", spy)
+    system.mapper.refinement(system.keyframes, 3, optimise_poses=True).run()
+    assert drawn == [final_n_rays or 256] * 3
+    assert system.cfg.mapping.n_rays == 256
