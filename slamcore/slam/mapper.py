@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from slamcore.config import MappingConfig
 from slamcore.field.field import SceneField
@@ -37,11 +37,11 @@ class MapResult:
     current_pose: Tensor
 
 
-def build_map_optimizer(field: nn.Module, cfg: MappingConfig) -> Adam:
+def build_map_optimizer(field: SceneField, cfg: MappingConfig) -> Adam:
     """Adam over the field, as Co-SLAM's map optimiser: grid tables at `lr` with eps 1e-15
     (sparse hash-table gradients would otherwise be damped by eps), decoders at `lr` with
     weight decay, betas (0.9, 0.99)."""
-    groups = field.parameter_groups()  # type: ignore[operator]
+    groups = field.parameter_groups()
     return Adam([
         {"params": groups.grid, "lr": cfg.lr, "weight_decay": 0.0, "eps": GRID_ADAM_EPS},
         {"params": groups.decoder, "lr": cfg.lr, "weight_decay": cfg.decoder_weight_decay},
