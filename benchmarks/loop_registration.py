@@ -2,10 +2,10 @@
 `slam run` folder made with `--set loops.enabled=true` (its loops.json lists every loop
 candidate), each candidate's frame pair is registered three ways, each started from the
 ground truth's relative pose: point-to-plane ICP on the depth clouds (what slam/loops.py
-verifies a loop with, with its settings), Open3D's hybrid RGB-D odometry (the front end's,
-slam/frontend.py, 40 iterations) and Open3D's coloured ICP (1 cm voxels). Prints the median
-translation and rotation between every two of them, and between each of them and the ground
-truth. With --raw-gt (the dataset's full groundtruth.txt), the ground truth is interpolated
+verifies a loop with, with the run's loop settings), the front end's RGB-D odometry
+(slam/frontend.py, with the run's front-end settings; a pair it fails on is left out) and
+Open3D's coloured ICP (1 cm voxels). Prints the median translation and rotation between every
+two of them, and between each of them and the ground truth. With --raw-gt (the dataset's full groundtruth.txt), the ground truth is interpolated
 at the frames' timestamps shifted by each --shift (ms), to see whether a time offset between
 the camera and the motion capture explains the disagreement.
 
@@ -24,13 +24,14 @@ import torch
 from numpy.typing import NDArray
 
 from slamcore.checkpoint import RunFolder
-from slamcore.config import LoopConfig
+from slamcore.config import SlamConfig
 from slamcore.data.parsers.tum import interpolate_poses
 from slamcore.data.sequence import Sequence
 from slamcore.formats.trajectory import read_tum
+from slamcore.geometry.rays import backproject
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.frontend import OdometrySettings, rgbd_odometry, to_rgbd
-from slamcore.slam.loops import keyframe_cloud
+from slamcore.slam.loops import keyframe_cloud, rotation_angle_deg
 
 reg = o3d.pipelines.registration
 Pose = NDArray[np.float64]
@@ -39,37 +40,36 @@ Pose = NDArray[np.float64]
 def difference(a: Pose, b: Pose) -> tuple[float, float]:
     """Translation (cm) and rotation angle (degrees) of a^-1 b."""
     e = np.linalg.inv(a) @ b
-    cos = np.clip((np.trace(e[:3, :3]) - 1) / 2, -1.0, 1.0)
-    return float(np.linalg.norm(e[:3, 3]) * 100), float(np.degrees(np.arccos(cos)))
+    return float(np.linalg.norm(e[:3, 3]) * 100), rotation_angle_deg(e)
 
 
 def coloured_cloud(frame: FrameTensors, seq: Sequence, voxel: float = 0.01
                    ) -> o3d.geometry.PointCloud:
     """The frame's coloured points (camera frame), `voxel` down-sampled, with normals."""
-    intr = seq.intrinsics
-    depth, rgb = frame.depth.numpy(), frame.rgb.numpy()
-    v, u = np.nonzero(depth > 0)
-    z = depth[v, u].astype(np.float64)
-    x, y = intr.normalized(u.astype(np.float64), v.astype(np.float64))
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.stack([x * z, y * z, z], -1)))
-    cloud.colors = o3d.utility.Vector3dVector(rgb[v, u].astype(np.float64))
+    depth = frame.depth.double()
+    points = backproject(seq.intrinsics, depth).numpy()
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.colors = o3d.utility.Vector3dVector(frame.rgb[depth > 0].double().numpy())
     cloud = cloud.voxel_down_sample(voxel)
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * voxel, max_nn=30))
     return cloud
 
 
-def register(seq: Sequence, i: int, j: int, init: Pose, cfg: LoopConfig) -> dict[str, Pose]:
-    """T_j^-1 T_i (points of frame i into frame j) by each method, started from `init`."""
+def register(seq: Sequence, i: int, j: int, init: Pose, cfg: SlamConfig) -> dict[str, Pose]:
+    """T_j^-1 T_i (points of frame i into frame j) by each method that succeeds, started
+    from `init`; ICP and the odometry as the run `cfg` configured them."""
     fi, fj = (FrameTensors.from_frame(seq.frame(k), torch.device("cpu")) for k in (i, j))
-    depth_max = 4.0
-    ci, cj = (keyframe_cloud(f, seq.intrinsics, cfg, depth_max) for f in (fi, fj))
-    icp = reg.registration_icp(ci, cj, cfg.icp_distance, init,
+    loops = cfg.loops
+    ci, cj = (keyframe_cloud(f, seq.intrinsics, loops, cfg.losses.depth_max) for f in (fi, fj))
+    icp = reg.registration_icp(ci, cj, loops.icp_distance, init,
                                reg.TransformationEstimationPointToPlane(),
-                               reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations))
+                               reg.ICPConvergenceCriteria(max_iteration=loops.icp_iterations))
+    out = {"ICP (depth)": np.asarray(icp.transformation)}
     odo = rgbd_odometry(to_rgbd(fj.rgb.numpy(), fj.depth.numpy()),
                         to_rgbd(fi.rgb.numpy(), fi.depth.numpy()), seq.intrinsics, init,
-                        OdometrySettings("hybrid", 40, depth_max, 0.0, 1.0))
-    out = {"ICP (depth)": np.asarray(icp.transformation), "RGB-D odometry": odo.relative}
+                        OdometrySettings.from_tracking(cfg.tracking))
+    if odo.ok:  # a failure comes back as `init`, the ground truth itself: left out
+        out["RGB-D odometry"] = odo.relative
     try:
         col = reg.registration_colored_icp(coloured_cloud(fi, seq), coloured_cloud(fj, seq), 0.02,
                                            init, reg.TransformationEstimationForColoredICP(),
@@ -109,14 +109,15 @@ def main(argv: list[str] | None = None) -> int:
             poses = interpolate_poses(raw, stamps[[i, j]] + shift_ms / 1000)
         return np.linalg.inv(poses[1]) @ poses[0]
 
-    found = {p: register(seq, *p, gt_relative(*p), LoopConfig()) for p in pairs}
-    methods = list(next(iter(found.values())))
+    cfg = run.read_manifest().slam_config()
+    found = {p: register(seq, *p, gt_relative(*p), cfg) for p in pairs}
+    methods = ["ICP (depth)", "RGB-D odometry", "coloured ICP"]
     print(f"{args.run.name}: {len(pairs)} loop candidate pairs, each registered from the "
           f"ground truth's relative pose; medians of the differences")
     for a in range(len(methods)):
         for b in range(a + 1, len(methods)):
             diffs = [difference(r[methods[a]], r[methods[b]]) for r in found.values()
-                     if methods[b] in r]
+                     if methods[a] in r and methods[b] in r]
             print(f"  {methods[a]} vs {methods[b]}: {median_row(diffs)}")
     for shift in args.shift if raw is not None else [0.0]:
         for m in methods:
