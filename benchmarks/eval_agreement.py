@@ -93,7 +93,7 @@ def compare_case(label: str, rec: TriangleMesh, gt: TriangleMesh, poses: np.ndar
     print("\n| seed | acc ref / fast [cm] | comp ref / fast [cm] | ratio ref / fast [%] |\n"
           "|---:|---:|---:|---:|")
     for seed in range(seeds):
-        a, b = (reconstruction_metrics(r, g, cfg.n_points, cfg.completion_threshold,
+        a, b = (reconstruction_metrics(r, g, cfg.samples, cfg.completion_threshold,
                                        cfg.fscore_threshold, seed)
                 for r, g in ((rec_ref, gt_ref), (rec_fast, gt_fast)))
         print(f"| {seed} | {100 * a.accuracy_m:.3f} / {100 * b.accuracy_m:.3f} | "

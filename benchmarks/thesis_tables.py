@@ -1,315 +1,268 @@
-"""The thesis' decoder study at Co-SLAM's budget: Table 6.1 (every variant) and Table 7.1
-(relu vs swish-selu-mish-2 vs swish-selu-mish-alt, plus swish-selu-mish), from ONE
-resumable `slam sweep` with the `replica` preset (neural tracking: a decoder changes the
-trajectory too) and the Co-SLAM evaluation protocol.
+"""The thesis' Table 7.1 on the whole Replica office0 sequence at Co-SLAM's budget: `relu`
+(Co-SLAM's decoder) against the thesis' section-7 "Our Method" (`thesis`), several seeds
+each, scored against the fixed culled ground truth of Co-SLAM's protocol, with the thesis'
+own column beside ours, the seed spread, Welch's p-value and the smallest difference the
+seeds could detect at 80 % power.
 
-Run (CPU, this machine; every 2nd of office0's first 250 frames, see --frames):
-    python benchmarks/thesis_tables.py [SEQUENCE] [--work bench-out/thesis]
-On a GPU, all 2000 frames:
-    python benchmarks/thesis_tables.py SEQUENCE --frames all --device cuda --workers 1
+    python benchmarks/thesis_tables.py [--work bench-out/thesis] [--seeds 3]
 
-SEQUENCE is a prepared sequence (default /work/seqs/office0-600x340: office0 rendered from the
-Replica mesh by `slam prepare MESH --trajectory TRAJ`). --frames makes a subset of it once,
-WORK/seq-<frames>/ (`all`: the sequence itself). The sweep folder is WORK/sweep-<frames>-<device>/.
+Stages (each resumes; `--stage all`, the default, runs them in order):
+- `prepare`: office0 rendered from the Replica mesh along all 2000 poses at 1200x680
+  (`slam prepare MESH --trajectory traj.txt`) from ../shared/data, once, into WORK.
+- `runs`: `slam run --preset replica --decoder D --seed S` at one torch thread for each
+  variant and seed (seed-interleaved, so a partial study stays balanced), then `slam mesh
+  --extract coslam`. A killed run resumes from its checkpoint; finished runs are skipped.
+- `eval`: `slam eval --protocol coslam` of each meshed run at Co-SLAM's 200,000 samples
+  (metrics.json) and again, mesh metrics only, at --dense-samples (metrics-dense.json).
+- `tables`: WORK/table_7_1.md, and stdout: the thesis' column beside ours.
 
-Order of the work: the four Table 7.1 variants with --seeds71 seeds each come first, then
-the other Table 6.1 rows with --seeds61 seeds, cheapest first; the 256/512-wide rows last,
-and only with --wide (the default on cuda).
+The study pins its code: run it from a checkout at a fixed commit (`git worktree add`), so
+that later commits do not change it half-way; `--stage eval` and `--stage tables` may run
+from a newer checkout (say which in the results page).
 
-Resume: run the same command again; finished runs are skipped, a killed run continues from
-its last checkpoint, a failed one is retried. A sweep folder made with other settings is
-refused with the differing keys named.
-
-Tables from a finished or partial sweep, running nothing (safe while the sweep runs):
-    python benchmarks/thesis_tables.py [SEQUENCE] [same --work/--frames/--device] --tables-only
-They go to WORK/thesis_tables-<frames>-<device>.md (markdown for the README) and to stdout;
-missing runs are marked, never averaged away. Only the Table 7.1 runs: --only 7.1.
-
-Across machines or sessions whose scratch disk is not kept (only the repository is):
-    python benchmarks/thesis_tables.py [same options] --archive   # finished runs' results
-    python benchmarks/thesis_tables.py [same options] --restore   # back, then resume
---archive copies sweep.json and each finished run's manifest, metrics, timing and
-trajectory (no field, no mesh) to RESULTS (default benchmarks/results/thesis-<frames>-<device>,
-committed), with the tables; --restore copies them into the sweep folder before anything
-runs, so the sweep skips them. Unfinished runs are not archived: they start again.
-
-The thesis' own numbers are not in this repository and no source of them was found, so no
-thesis column is printed (never invent them).
+`--measure N` times the first N frames of one relu run and prints what the study costs.
 """
 
 from __future__ import annotations
 
 import argparse
-import logging
+import json
+import math
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass
 from pathlib import Path
 
-from slamcore.data.subset import subset_sequence
+import numpy as np
+
+from slamcore.config import build_config
 from slamcore.errors import SlamError
 from slamcore.utils.atomic import atomic_write_text
-from slamcore.utils.runtime import available_cores
-from slamcore.workflows.slam import SlamJob, run_job
-from slamcore.workflows.sweep import run_sweep, sweep_results
-from slamcore.workflows.sweep_archive import ArchiveResult, archive_sweep, restore_sweep
-from slamcore.workflows.sweep_plan import SweepSpec, parse_variants, plan_sweep
-from slamcore.workflows.sweep_report import IMPROVEMENT_NOTE, aggregate, markdown_report_table
 
-DEFAULT_SEQUENCE = Path("/work/seqs/office0-600x340")
-DEFAULT_FRAMES = "0:250:2"
-#: Where --archive keeps a study's results in the repository.
-RESULTS = Path(__file__).resolve().parent / "results"
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+OFFICE0 = SHARED / "data" / "replica_office0_4frames"
+THESIS_NUMBERS = SHARED / "reference" / "thesis_numbers.md"
 
-#: Table 7.1: Co-SLAM's decoder, the thesis' "Our Method" (2 layers, hidden 32), its
-#: -alt reading (hidden 128, SDF 5 / colour 3 layers) and the 4-layer rule.
-TABLE_71 = ("relu", "swish-selu-mish-2", "swish-selu-mish-alt", "swish-selu-mish")
-
-#: Table 6.1's other rows with a definite meaning: each single activation, then the
-#: "width+layers" rows read as hidden width + linear layers of both networks under the
-#: thesis' rule (both readings ours), cheapest first.
-SINGLE = ("sigmoid", "selu", "elu", "softplus", "tanh", "mish", "leakyrelu", "gelu", "swish")
-WIDTH_DEPTH = ((64, 6), (128, 3), (64, 10))
-#: The 256/512-wide rows: 20-1000x relu's MLP cost, out of a CPU's reach (see the README).
-WIDE = ((256, 13), (512, 6), (512, 13))
-
-
-def variants_text(seeds71: int, seeds61: int, only71: bool = False, wide: bool = True) -> str:
-    """The sweep's --variants list in the order of the work."""
-    items = [f"{d}:s{seeds71}" for d in TABLE_71]
-    if not only71:
-        items += [f"{d}:s{seeds61}" for d in SINGLE]
-        rows = WIDTH_DEPTH + (WIDE if wide else ())
-        items += [f"swish-selu-mish:h{h}:l{n}:s{seeds61}" for h, n in rows]
-    return ",".join(items)
+#: Our variant of each Table 7.1 column (thesis label -> `--decoder`).
+COLUMNS = {"Co-SLAM": "relu", "Our Method": "thesis"}
+#: Table 7.1's rows: (thesis row label, metrics.json key, scale to the table's unit, lower better).
+ROWS = (("Accuracy (cm, lower better)", "accuracy_m", 100.0, True),
+        ("Completion (cm, lower better)", "completion_m", 100.0, True),
+        ("Completion ratio (%, higher better)", "completion_ratio", 100.0, False),
+        ("Depth L1 (cm, lower better)", "depth_l1_m", 100.0, True))
+DENSE_ROWS = (("Accuracy at the dense count (cm)", "accuracy_m", 100.0, True),
+              ("Completion at the dense count (cm)", "completion_m", 100.0, True))
 
 
 def _args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("sequence", nargs="?", type=Path, default=DEFAULT_SEQUENCE)
-    p.add_argument("--work", type=Path, default=Path("bench-out/thesis"))
-    p.add_argument("--frames", default=DEFAULT_FRAMES,
-                   help=f"START:STOP:STEP subset of SEQUENCE, or all (default {DEFAULT_FRAMES})")
+    p.add_argument("--work", type=Path, default=ROOT / "bench-out" / "thesis")
+    p.add_argument("--sequence", type=Path, default=None,
+                   help="a prepared office0 (default: WORK/office0-SIZE, prepared on the fly)")
+    p.add_argument("--size", default="1200x680", help="render size WxH (Co-SLAM's: 1200x680)")
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--variants", default=",".join(COLUMNS.values()))
+    p.add_argument("--stage", default="all", choices=("all", "prepare", "runs", "eval", "tables"))
+    p.add_argument("--threads", type=int, default=1, help="torch threads per run")
     p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
-    p.add_argument("--workers", type=int, default=0,
-                   help="parallel runs (default: the cores on CPU, one thread each; 1 on cuda)")
-    p.add_argument("--threads", type=int, default=0, help="torch threads per run "
-                   "(default: cores / workers)")
-    p.add_argument("--protocol", default="coslam",
-                   help="eval.protocol: coslam (default) or own; '' leaves the preset's")
-    p.add_argument("--seeds71", type=int, default=3, help="seeds of the Table 7.1 variants")
-    p.add_argument("--seeds61", type=int, default=1, help="seeds of the other Table 6.1 rows")
-    p.add_argument("--only", choices=("7.1",), help="only the Table 7.1 runs")
-    p.add_argument("--wide", action=argparse.BooleanOptionalAction, default=None,
-                   help="include the 256/512-wide Table 6.1 rows (default: on cuda only; on "
-                   "this CPU one of them takes hours per run)")
-    p.add_argument("--eval-points", type=int, default=None, help="eval.n_points")
-    p.add_argument("--eval-views", type=int, default=None, help="eval.n_views")
-    p.add_argument("--preset", default="replica", help="the sweep's preset (replica: "
-                   "Co-SLAM's budget; tiny: a smoke check of this script)")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="extra config overrides for every run (repeatable)")
-    p.add_argument("--coslam-extract", action="store_true",
-                   help="run nothing new: re-mesh every finished run with Co-SLAM's extraction "
-                   "(whole bound, |sdf| < 3 truncations) into a copy, WORK-coslam-extract/, "
-                   "evaluate it there under --protocol, and write the tables from the copy")
-    p.add_argument("--results", type=Path, default=None, help="archive folder (default "
-                   "benchmarks/results/thesis-<frames>-<device>)")
-    p.add_argument("--archive", action="store_true", help="at the end, copy the finished "
-                   "runs' results (no field, no mesh) and the tables to --results")
-    p.add_argument("--restore", action="store_true", help="first, copy --results' runs "
-                   "into the sweep folder (where it has no such run), so they are skipped")
-    p.add_argument("--tables-only", action="store_true",
-                   help="run nothing: write the tables from the runs finished so far")
-    p.add_argument("--measure-mlp", action="store_true", help="run nothing else: time "
-                   "both decoders' forward + backward on one mapping batch per architecture")
+    p.add_argument("--dense-samples", type=int, default=1_600_000,
+                   help="the second evaluation's sample count (floor under 0.4 cm on office0)")
+    p.add_argument("--thesis-numbers", type=Path, default=THESIS_NUMBERS)
     p.add_argument("--measure", type=int, default=0, metavar="N",
-                   help="run nothing else: time N frames of one replica-preset relu run "
-                   "(CPU and wall seconds per frame) in WORK/measure")
+                   help="time N frames of one relu run and print the study's cost")
     return p.parse_args(argv)
 
 
-def _sequence(args: argparse.Namespace) -> Path:
-    if args.frames == "all":
-        return args.sequence
-    return subset_sequence(args.sequence, args.work / f"seq-{_tag(args)}", args.frames).path
+def prepare(args: argparse.Namespace) -> Path:
+    """The study's sequence: --sequence, or office0 rendered once into WORK."""
+    if args.sequence is not None:
+        return Path(args.sequence)
+    from slamcore.workflows.prepare import prepare as prepare_sequence
+    from slamcore.workflows.prepare_sources import PrepareOptions
+
+    out = args.work / f"office0-{args.size}"
+    if not (out / "sequence.json").is_file():
+        if not OFFICE0.is_dir():
+            raise SlamError(f"{OFFICE0} is missing: pass --sequence SEQ (office0 prepared by "
+                            "`slam prepare office0_mesh.ply --trajectory traj.txt`)")
+        prepare_sequence(OFFICE0 / "office0_mesh.ply", out, options=PrepareOptions(
+            trajectory=OFFICE0 / "office0" / "traj.txt", size=args.size))
+    return out
 
 
-def _spec(args: argparse.Namespace, sequence: Path) -> SweepSpec:
-    tag = _tag(args)
-    workers = args.workers or (1 if args.device == "cuda" else available_cores())
-    threads = args.threads or max(1, available_cores() // workers)
-    overrides = [f"system.device={args.device}", f"system.threads={threads}"]
-    if args.protocol:
-        overrides.append(f"eval.protocol={args.protocol}")
-    overrides += args.sets
-    return SweepSpec(sequence, args.work / f"sweep-{tag}-{args.device}",
-                     variants=parse_variants(variants_text(
-                         args.seeds71, args.seeds61, args.only == "7.1",
-                         args.device == "cuda" if args.wide is None else args.wide)),
-                     preset=args.preset, overrides=tuple(overrides),
-                     eval_points=args.eval_points, eval_views=args.eval_views, workers=workers)
+@dataclass(frozen=True)
+class Run:
+    variant: str
+    seed: int
+    path: Path
 
 
-def tables_markdown(spec: SweepSpec, command: str) -> str:
-    """Table 7.1 and Table 6.1 from the sweep folder as it is now (missing runs marked)."""
-    results = sweep_results(spec)
-    first = replace(spec, variants=spec.variants[:len(TABLE_71)])
-    labels71 = {r.variant for r in plan_sweep(first, 1)}
-    rows71 = aggregate([r for r in results if r.variant in labels71])
-    rows61 = aggregate(results)
-    runs = plan_sweep(spec, 1)
-    head = (f"`{command}`: preset `{spec.preset}`, {len(runs)} runs, overrides "
-            f"{' '.join(spec.overrides)}; sequence {spec.sequence}.\n\n"
-            f"Mean ± sample standard deviation over seeds. {IMPROVEMENT_NOTE} Variation ratio "
-            "= 100 − Comp. ratio (the thesis never defines it; its figures equal that). "
-            "Duration: wall time of one run with the sweep's parallel runs beside it. "
-            "No thesis column: the thesis' numbers are not in this repository and no "
-            "source of them was found.\n")
-    return (f"{head}\n### Table 7.1 (reproduced)\n\n{markdown_report_table(rows71)}\n"
-            f"### Table 6.1 (reproduced)\n\n{markdown_report_table(rows61)}")
+def plan(args: argparse.Namespace) -> list[Run]:
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    return [Run(v, s, args.work / "runs" / f"{v}-s{s}") for s in range(args.seeds)
+            for v in variants]
+
+
+def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> None:
+    from slamcore.workflows.mesh import mesh_run
+    from slamcore.workflows.slam import SlamJob, run_job
+
+    if not (run.path / "mesh.ply").is_file():
+        cfg = build_config("replica", decoder=run.variant, overrides=[
+            f"system.seed={run.seed}", f"system.threads={args.threads}",
+            f"system.device={args.device}"])
+        start = time.perf_counter()
+        summary = run_job(SlamJob(sequence, run.path, cfg, "slam"))
+        if not summary.finished:
+            raise SlamError(f"{run.path}: the run stopped before its end")
+        _say(f"{run.path.name}: ran in {time.perf_counter() - start:.0f} s")
+        mesh_run(run.path, extract="coslam")
+        _say(f"{run.path.name}: meshed (Co-SLAM extraction)")
+
+
+def evaluate(run: Run, args: argparse.Namespace) -> None:
+    from slamcore.workflows.evaluate import eval_config, evaluate_run
+
+    if not (run.path / "mesh.ply").is_file():
+        return
+    if not (run.path / "metrics.json").is_file():
+        evaluate_run(run.path, eval_config(["eval.protocol=coslam"]))
+    dense = run.path / "metrics-dense.json"
+    if not dense.is_file():
+        evaluate_run(run.path, eval_config(["eval.protocol=coslam", "eval.n_views=0",
+                                            f"eval.samples={args.dense_samples}"]), dense)
+    _say(f"{run.path.name}: evaluated")
+
+
+def thesis_table(path: Path) -> dict[str, dict[str, str]]:
+    """Table 7.1 of thesis_numbers.md as {row label: {column: cell}} (cells as printed)."""
+    text = path.read_text()
+    section = text.split("## Table 7.1", 1)[1].split("\n## ", 1)[0]
+    lines = [ln for ln in section.splitlines() if ln.startswith("|")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    table: dict[str, dict[str, str]] = {}
+    for line in lines[2:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        table[cells[0]] = {}
+        for name, cell in zip(head[1:], cells[1:]):
+            table[cells[0]].setdefault(name, cell)  # the first "V/S Co-SLAM %" is Our Method's
+    return table
+
+
+def _metric(path: Path, key: str) -> float | None:
+    if not path.is_file():
+        return None
+    value = json.loads(path.read_text()).get(key)
+    return float(value) if isinstance(value, (int, float)) else None
+
+
+def welch(a: list[float], b: list[float]) -> tuple[float | None, float | None]:
+    """Welch's two-sided p-value and the smallest difference of means detectable at alpha 0.05
+    with 80 % power, (t_0.975 + t_0.80) * standard error at Welch's degrees of freedom."""
+    if len(a) < 2 or len(b) < 2:
+        return None, None
+    from scipy import stats
+
+    va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
+    se = math.sqrt(va + vb)
+    if se == 0:
+        return None, 0.0
+    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    p = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+    return p, float((stats.t.ppf(0.975, df) + stats.t.ppf(0.80, df)) * se)
+
+
+def _cell(values: list[float], n: int) -> str:
+    if not values:
+        return "not run"
+    tail = "" if len(values) == n else f" (n={len(values)}/{n})"
+    if len(values) == 1:
+        return f"{values[0]:.4f}{tail}"
+    return f"{np.mean(values):.4f} ± {np.std(values, ddof=1):.4f}{tail}"
+
+
+def table_markdown(args: argparse.Namespace, runs: list[Run], command: str) -> str:
+    thesis = thesis_table(args.thesis_numbers) if args.thesis_numbers.is_file() else {}
+    head = "| metric | thesis: Co-SLAM | ours: relu | thesis: Our Method | ours: thesis | " \
+           "ours: thesis − relu | Welch p | detectable at 80 % |\n|---|" + "---:|" * 7 + "\n"
+    lines = []
+    for rows, file in ((ROWS, "metrics.json"), (DENSE_ROWS, "metrics-dense.json")):
+        for label, key, scale, _lower in rows:
+            cols = {v: [m * scale for r in runs if r.variant == v
+                        if (m := _metric(r.path / file, key)) is not None]
+                    for v in COLUMNS.values()}
+            base, ours = cols["relu"], cols["thesis"]
+            p, mdd = welch(ours, base)
+            diff = f"{np.mean(ours) - np.mean(base):+.4f}" if base and ours else "–"
+            ref = thesis.get(label, {})
+            lines.append(f"| {label} | {ref.get('Co-SLAM', '–')} | {_cell(base, args.seeds)} | "
+                         f"{ref.get('Our Method', '–')} | {_cell(ours, args.seeds)} | {diff} | "
+                         f"{'–' if p is None else f'{p:.3f}'} | "
+                         f"{'–' if mdd is None else f'{mdd:.4f}'} |")
+    floor = [m * 100 for r in runs if (m := _metric(r.path / "metrics.json",
+                                                     "accuracy_floor_m")) is not None]
+    dense_floor = [m * 100 for r in runs if (m := _metric(r.path / "metrics-dense.json",
+                                                           "accuracy_floor_m")) is not None]
+    notes = (f"\nSampling floor of accuracy (the culled ground truth against itself): "
+             f"{_cell(floor[:1], 1)} cm at 200,000 samples, {_cell(dense_floor[:1], 1)} cm at "
+             f"{args.dense_samples:,} samples.\n")
+    return (f"`{command}`\n\nThesis columns: its Table 7.1 (office3, single runs), from "
+            f"{args.thesis_numbers}. Ours: office0, mean ± sample standard deviation over "
+            f"seeds.\n\n" + head + "\n".join(lines) + "\n" + notes)
 
 
 def measure(args: argparse.Namespace, sequence: Path) -> int:
-    """Time `--measure` frames of one relu run of the preset (CPU and wall clock)."""
-    spec = _spec(args, sequence)
-    run = plan_sweep(spec, spec.workers)[0]
-    out = args.work / f"measure-{time.strftime('%H%M%S')}"
-    marks: list[tuple[float, float]] = []
+    """Time --measure frames of one relu run; print the per-frame cost and the study's."""
+    from slamcore.data.sequence import Sequence
+    from slamcore.workflows.slam import SlamJob, run_job
 
-    def tick(_ev) -> None:  # type: ignore[no-untyped-def]
-        marks.append((time.process_time(), time.perf_counter()))
-
-    start = (time.process_time(), time.perf_counter())
-    run_job(SlamJob(sequence, out, run.cfg, "slam", stop_after=args.measure), tick)
-    frames = [(c - pc, w - pw) for (pc, pw), (c, w) in zip([start, *marks], marks)]
-    if len(frames) < 2:
-        print("need --measure 2 or more frames", file=sys.stderr)
-        return 1
-    rest = frames[1:]
-    print(f"threads {run.cfg.system.threads}; frame 0 (incl. {run.cfg.mapping.first_iterations} "
-          f"mapping iterations): {frames[0][0]:.1f} s CPU, {frames[0][1]:.1f} s wall; "
-          f"frames 1-{len(rest)}: {sum(c for c, _ in rest) / len(rest):.2f} s CPU, "
-          f"{sum(w for _, w in rest) / len(rest):.2f} s wall per frame")
-    return 0
-
-
-#: What a copied run needs for `slam mesh` and `slam eval` (the sweep's mesh is left behind).
-RUN_STATE = ("manifest.json", "field.pt", "keyframes.npz", "poses.tum", "state.pt", "timing.json")
-
-
-def coslam_extract(spec: SweepSpec, work: Path, protocol: str) -> SweepSpec:
-    """Copy every finished run of `spec` into WORK-coslam-extract/ (same layout, the subset
-    sequence linked), mesh it there with Co-SLAM's extraction and evaluate it under
-    `protocol`; the study's own folders are not touched. Returns the spec of the copy."""
-    import shutil
-
-    from slamcore.workflows.evaluate import eval_config, evaluate_run
-    from slamcore.workflows.mesh import mesh_run
-
-    dst = work.with_name(work.name + "-coslam-extract")
-    out = dst / Path(spec.out).name
-    out.mkdir(parents=True, exist_ok=True)
-    seq = dst / Path(spec.sequence).name
-    if not seq.exists():
-        seq.symlink_to(Path(spec.sequence).resolve(), target_is_directory=True)
-    shutil.copy2(Path(spec.out) / "sweep.json", out / "sweep.json")
-    cfg = eval_config([f"eval.protocol={protocol}"] if protocol else [])
-    for run in plan_sweep(spec, 1):
-        copy, done = out / run.run_dir.name, out / run.run_dir.name / ".coslam-extract-done"
-        if done.exists() or not (run.run_dir / "metrics.json").is_file():
-            continue
-        copy.mkdir(exist_ok=True)
-        for name in RUN_STATE:
-            shutil.copy2(run.run_dir / name, copy / name)
-        mesh_run(copy, extract="coslam")
-        evaluate_run(copy, cfg)
-        done.touch()
-        print(f"{run.name}: Co-SLAM extraction evaluated in {copy}", file=sys.stderr)
-    return replace(spec, sequence=seq, out=out)
-
-
-def measure_mlp(args: argparse.Namespace) -> int:
-    """CPU and wall ms of one forward + backward of both decoders on a mapping batch (2048
-    rays x 43 samples), float32, for every Table 6.1 architecture: what a variant adds."""
-    import torch
-
-    from slamcore.config import decoder_preset
-    from slamcore.field.decoders import color_decoder, sdf_decoder
-
-    torch.set_num_threads(args.threads or 1)
-    points = 2048 * 43
-    variants = parse_variants(variants_text(1, 1, wide=True))
-    for v in (v for v in variants if v.decoder not in SINGLE):
-        cfg = decoder_preset(v.decoder, v.hidden, v.layers)
-        sdf, colour = sdf_decoder(cfg, 32 + 48), color_decoder(cfg, 48)
-        x, blob = torch.randn(points, 80, requires_grad=True), torch.randn(points, 48)
-
-        def step() -> None:
-            out = sdf(x)  # noqa: B023 - called inside this iteration only
-            rgb = colour(torch.cat([blob, out[:, 1:]], 1))  # noqa: B023
-            (out[:, 0].sum() + rgb.sum()).backward()
-
-        step()
-        n = 1 if cfg.sdf_hidden >= 256 else 3
-        cpu, wall = time.process_time(), time.perf_counter()
-        for _ in range(n):
-            step()
-        print(f"{v.decoder} h{cfg.sdf_hidden} layers {cfg.sdf_layers}/{cfg.color_layers}: "
-              f"{(time.process_time() - cpu) / n * 1e3:.0f} ms CPU, "
-              f"{(time.perf_counter() - wall) / n * 1e3:.0f} ms wall", flush=True)
+    cfg = build_config("replica", decoder="relu", overrides=[
+        f"system.threads={args.threads}", f"system.device={args.device}"])
+    marks: list[tuple[float, float]] = [(time.process_time(), time.perf_counter())]
+    run_job(SlamJob(sequence, args.work / f"measure-{time.strftime('%H%M%S')}", cfg, "slam",
+                    stop_after=args.measure),
+            lambda _ev: marks.append((time.process_time(), time.perf_counter())))
+    wall = [b[1] - a[1] for a, b in zip(marks, marks[1:])]
+    cpu = [b[0] - a[0] for a, b in zip(marks, marks[1:])]
+    n = len(Sequence(sequence))
+    per = float(np.mean(wall[1:])) if len(wall) > 1 else float("nan")
+    total = (wall[0] + per * (n - 1)) * len(plan(args))
+    print(f"frame 0: {wall[0]:.1f} s wall ({cpu[0]:.1f} s CPU); then {per:.2f} s wall a frame "
+          f"({np.mean(cpu[1:]):.2f} s CPU); the study's {len(plan(args))} runs of {n} frames: "
+          f"about {total / 3600:.1f} h on this machine as loaded now, evaluation not included")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     command = "python benchmarks/thesis_tables.py " + " ".join(
         argv if argv is not None else sys.argv[1:])
-    if args.measure_mlp:
-        return measure_mlp(args)
     try:
-        sequence = _sequence(args)
+        sequence = prepare(args)
         if args.measure:
             return measure(args, sequence)
-        spec = _spec(args, sequence)
-        results = args.results or RESULTS / f"thesis-{_tag(args)}-{args.device}"
-        if args.restore:
-            _say("restored", restore_sweep(results, Path(spec.out)), results)
-        failed = 0
-        if args.coslam_extract:
-            spec = coslam_extract(spec, args.work, args.protocol)
-        elif not args.tables_only:
-            start = time.perf_counter()
-            result = run_sweep(spec)
-            failed = len(result.failed)
-            for entry in result.failed:
-                print(f"FAILED {entry.name}: {entry.error}", file=sys.stderr)
-            print(f"sweep {spec.out}: {time.perf_counter() - start:.0f} s", file=sys.stderr)
-        text = tables_markdown(spec, command)
-        suffix = "-coslam-extract" if args.coslam_extract else ""
-        name = f"thesis_tables-{_tag(args)}-{args.device}{suffix}.md"
-        path = atomic_write_text(args.work / name, text)
-        print(text)
-        print(f"wrote {path}", file=sys.stderr)
-        if args.archive and not args.coslam_extract:
-            _say("archived", archive_sweep(Path(spec.out), results), results)
-            print(f"wrote {atomic_write_text(results / name, text)}", file=sys.stderr)
+        runs = plan(args)
+        if args.stage in ("all", "runs"):
+            for run in runs:
+                run_one(run, sequence, args)
+        if args.stage in ("all", "eval"):
+            for run in runs:
+                evaluate(run, args)
+        if args.stage in ("all", "eval", "tables"):
+            text = table_markdown(args, runs, command)
+            print(text)
+            _say(f"wrote {atomic_write_text(args.work / 'table_7_1.md', text)}")
     except SlamError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    return 1 if failed else 0
+    return 0
 
 
-def _tag(args: argparse.Namespace) -> str:
-    return str(args.frames).replace(":", "_")
-
-
-def _say(what: str, result: ArchiveResult, where: Path) -> None:
-    left = f"; left out {', '.join(result.skipped)}" if result.skipped else ""
-    print(f"{what} {len(result.runs)} runs ({where}){left}", file=sys.stderr)
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ def _config(cull: str | None, points: int | None, views: int | None,
     from slamcore.workflows.evaluate import check_protocol, eval_config
 
     cfg = eval_config(sets or [])
-    changes = {"cull": cull, "n_points": points, "n_views": views, "seed": seed,
+    changes = {"cull": cull, "samples": points, "n_views": views, "seed": seed,
                "icp": icp or None, "protocol": protocol,
                "virtual_cameras": str(virtual_cameras) if virtual_cameras else None,
                "view_frames": view_frames, "view_stride": view_stride}
@@ -78,7 +78,7 @@ def register(app: typer.Typer) -> None:
             None, "--cull", help="none | frustum | occlusion (frustum + occlusion, as Co-SLAM) "
             f"[default: {_DEFAULTS.cull}]."),
         points: int | None = typer.Option(
-            None, "--points", help=f"Points per mesh [default: {_DEFAULTS.n_points}]."),
+            None, "--points", help=f"Points per mesh [default: {_DEFAULTS.samples}]."),
         views: int | None = typer.Option(
             None, "--views", help=f"Depth L1 views, 0: skip [default: {_DEFAULTS.n_views}]."),
         seed: int | None = typer.Option(

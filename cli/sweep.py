@@ -158,7 +158,7 @@ def register(app: typer.Typer) -> None:
         device: str = DEVICE,
         sets: list[str] | None = SETS,
         eval_points: int | None = typer.Option(
-            None, "--eval-points", help="Points sampled per mesh (eval.n_points)."),
+            None, "--eval-points", help="Points sampled per mesh (eval.samples)."),
         eval_views: int | None = typer.Option(
             None, "--eval-views", help="Depth L1 views (eval.n_views)."),
         report_only: bool = typer.Option(

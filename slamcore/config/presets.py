@@ -9,6 +9,7 @@ from collections.abc import Callable
 from slamcore.config.checks import check, choices
 from slamcore.config.sections import (
     Activation,
+    ColorActivation,
     DecoderConfig,
     EncodingConfig,
     FieldConfig,
@@ -30,8 +31,11 @@ SINGLE_ACTIVATIONS: tuple[str, ...] = tuple(a for a in choices(Activation) if a 
 
 
 def replica() -> SlamConfig:
-    """Co-SLAM's Replica settings (the defaults)."""
-    return SlamConfig(preset="replica")
+    """Co-SLAM's Replica settings (configs/Replica/replica.yaml): the defaults, with the
+    current frame's pose refined in bundle adjustment (its `optim_cur: True`)."""
+    base = SlamConfig(preset="replica")
+    return dataclasses.replace(
+        base, mapping=dataclasses.replace(base.mapping, optimise_current=True))
 
 
 def tum() -> SlamConfig:
@@ -195,9 +199,19 @@ def preset(name: str) -> SlamConfig:
 
 
 def _variant(name: str, activation: Activation, hidden: int, sdf_layers: int,
-             color_layers: int) -> DecoderConfig:
-    return DecoderConfig(name=name, activation=activation, sdf_hidden=hidden,
-                         sdf_layers=sdf_layers, color_hidden=hidden, color_layers=color_layers)
+             color_layers: int, color_activation: ColorActivation = "same") -> DecoderConfig:
+    return DecoderConfig(name=name, activation=activation, color_activation=color_activation,
+                         sdf_hidden=hidden, sdf_layers=sdf_layers, color_hidden=hidden,
+                         color_layers=color_layers)
+
+
+#: The thesis' section 7 methods, in our reading (the thesis names the activations SELU,
+#: Sigmoid and Mish but not where they go): SELU after every hidden layer of the SDF
+#: network, Mish after every hidden layer of the colour network, and the colour output's
+#: sigmoid (Co-SLAM's, applied by the field) as the Sigmoid. "Our Method": hidden 32, 2
+#: linear layers in both networks; "Our Method (Alternate)": hidden 128, SDF 5 / colour 3.
+THESIS_METHODS: dict[str, tuple[int, int, int]] = {"thesis": (32, 2, 2),
+                                                    "thesis-alt": (128, 5, 3)}
 
 
 DECODER_PRESETS: dict[str, DecoderConfig] = {
@@ -205,6 +219,8 @@ DECODER_PRESETS: dict[str, DecoderConfig] = {
     THESIS_RULE: _variant(THESIS_RULE, THESIS_RULE, 32, 4, 4),  # type: ignore[arg-type]
     f"{THESIS_RULE}-2": _variant(f"{THESIS_RULE}-2", THESIS_RULE, 32, 2, 2),  # type: ignore[arg-type]
     f"{THESIS_RULE}-alt": _variant(f"{THESIS_RULE}-alt", THESIS_RULE, 128, 5, 3),  # type: ignore[arg-type]
+    **{name: _variant(name, "selu", h, sdf, col, "mish")
+       for name, (h, sdf, col) in THESIS_METHODS.items()},
     **{a: _variant(a, a, 32, 2, 2) for a in SINGLE_ACTIVATIONS if a != "relu"},  # type: ignore[arg-type]
 }
 

@@ -17,6 +17,9 @@ Backend = Literal["auto", "torch", "cpp", "tcnn"]
 #: The thesis' alternating rule, then activations usable alone after every hidden layer.
 Activation = Literal["swish-selu-mish", "relu", "sigmoid", "tanh", "elu", "selu", "softplus",
                      "swish", "mish", "gelu", "leakyrelu"]
+#: The colour network's rule: "same" as the SDF network's, or one of `Activation`.
+ColorActivation = Literal["same", "swish-selu-mish", "relu", "sigmoid", "tanh", "elu", "selu",
+                          "softplus", "swish", "mish", "gelu", "leakyrelu"]
 WeightScale = Literal["coslam", "truncation"]
 Frontend = Literal["none", "open3d"]
 FrontendMethod = Literal["point_to_plane", "hybrid", "intensity"]
@@ -52,11 +55,13 @@ class DecoderConfig:
     """SDF and colour MLPs (DESIGN.md section 6).
 
     `activation` is a rule ("swish-selu-mish": the thesis' alternating rule) or one activation
-    name used after every hidden layer. `layers` counts linear layers.
+    name used after every hidden layer; `color_activation` sets the colour network's apart
+    ("same": `activation`). `layers` counts linear layers.
     """
 
     name: str = "relu"
     activation: Activation = "relu"
+    color_activation: ColorActivation = "same"
     sdf_hidden: int = setting(32, ge=1)
     sdf_layers: int = setting(2, ge=1)
     color_hidden: int = setting(32, ge=1)
@@ -269,7 +274,8 @@ class MeshConfig:
 class EvalConfig:
     """Evaluation protocol (DESIGN.md section 7). Convention: distances in metres."""
 
-    n_points: int = setting(200_000, ge=1)
+    #: Points sampled on each mesh for accuracy / completion / ratio (Co-SLAM: 200,000).
+    samples: int = setting(200_000, ge=1)
     completion_threshold: float = setting(0.05, gt=0)
     n_views: int = setting(1000, ge=0)
     view_size: int = setting(500, ge=1)

@@ -22,6 +22,9 @@ T = TypeVar("T")
 #: Keys that earlier versions wrote into run manifests and this one no longer has (dotted).
 #: `drop_retired` removes them so old run folders stay readable; nothing else is tolerated.
 RETIRED_KEYS: tuple[str, ...] = ("system.mixed_precision", "mesh.level")
+#: Keys that earlier versions wrote under another name (dotted old -> new key of the same
+#: section); `drop_retired` renames them.
+RENAMED_KEYS: dict[str, str] = {"eval.n_points": "eval.samples"}
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
@@ -100,8 +103,13 @@ def build(cls: type[T], data: dict[str, Any], prefix: str = "", fail: Fail = con
 
 
 def drop_retired(data: dict[str, Any]) -> dict[str, Any]:
-    """A copy of the plain config `data` without the `RETIRED_KEYS` it carries."""
+    """A copy of the plain config `data` without the `RETIRED_KEYS` it carries and with its
+    `RENAMED_KEYS` under their new names."""
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for old, new in RENAMED_KEYS.items():
+        section, key = old.split(".")
+        if isinstance(out.get(section), dict) and key in out[section]:
+            out[section].setdefault(new.split(".")[1], out[section].pop(key))
     for dotted in RETIRED_KEYS:
         section, key = dotted.split(".")
         if isinstance(out.get(section), dict):

@@ -66,4 +66,9 @@ def color_decoder(cfg: DecoderConfig, blob_dim: int,
                   generator: torch.Generator | None = None) -> MLP:
     """[one-blob + geo features] -> 3 colour logits (sigmoid applied by the field)."""
     return MLP(blob_dim + cfg.geo_features, cfg.color_hidden, cfg.color_layers, 3,
-               cfg.activation, generator, key="color")
+               color_rule(cfg), generator, key="color")
+
+
+def color_rule(cfg: DecoderConfig) -> str:
+    """The colour network's activation rule: its own, or the SDF network's for "same"."""
+    return cfg.activation if cfg.color_activation == "same" else cfg.color_activation

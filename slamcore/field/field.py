@@ -15,7 +15,7 @@ from torch import Tensor, nn
 
 from slamcore.config.sections import FieldConfig
 from slamcore.field.backend_cpp import encode_cpp
-from slamcore.field.decoders import color_decoder, sdf_decoder
+from slamcore.field.decoders import color_decoder, color_rule, sdf_decoder
 from slamcore.field.encoding import OneBlob
 from slamcore.field.hashgrid import HashGrid
 from slamcore.field.protocol import FieldSample
@@ -44,6 +44,7 @@ class FieldDescription:
     color_decoder: str
     decoder_name: str
     activation: str
+    color_activation: str
     truncation_m: float
     mlp_bf16: bool
     grid_parameters: int
@@ -153,7 +154,8 @@ class SceneField(nn.Module):
             resolutions=layout.resolutions, log2_table_size=enc.log2_table_size,
             oneblob_bins=enc.oneblob_bins, sdf_decoder=self.sdf_net.describe(),
             color_decoder=self.color_net.describe(), decoder_name=dec.name,
-            activation=dec.activation, truncation_m=self.cfg.truncation,
+            activation=dec.activation, color_activation=color_rule(dec),
+            truncation_m=self.cfg.truncation,
             mlp_bf16=self.cfg.mlp_bf16,
             grid_parameters=sum(p.numel() for p in groups.grid),
             decoder_parameters=sum(p.numel() for p in groups.decoder))

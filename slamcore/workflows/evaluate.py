@@ -191,10 +191,10 @@ def _own_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
               and cameras is not None else _cull(gt, names[1], cameras, cfg))
     n_cams = 0 if cameras is None or mode == "none" else len(
         subsample_cameras(len(cameras.poses), cfg.cull_max_cameras))
-    phases.start(f"accuracy and completion ({cfg.n_points} points a mesh)")
+    phases.start(f"accuracy and completion ({cfg.samples} points a mesh)")
     with timer.section("samples_kdtree"):
         recon = reconstruction_metrics(
-            rec, gt, cfg.n_points, cfg.completion_threshold, cfg.fscore_threshold, cfg.seed,
+            rec, gt, cfg.samples, cfg.completion_threshold, cfg.fscore_threshold, cfg.seed,
             cfg.icp_threshold if cfg.icp else None, cull=mode, cull_cameras=n_cams)
     depth = None
     phases.start(f"depth L1 ({cfg.n_views} views)")
@@ -243,7 +243,7 @@ def _mesh_part(parts: _Parts, mesh_path: Path, gt_mesh_path: Path, cfg: EvalConf
     else:
         recon, depth, rec, gt, n_cams = _own_mesh_eval(rec, gt, cfg, cameras, names, timer,  # type: ignore[assignment]
                                                        parts.phases, gt_ahead)
-        align = (f"ICP point-to-point on {cfg.n_points} samples, max correspondence "
+        align = (f"ICP point-to-point on {cfg.samples} samples, max correspondence "
                  f"{cfg.icp_threshold} m, identity start" if cfg.icp else "none")
         record = ProtocolRecord("own", _extraction(mesh_path), recon.cull, n_cams, n_traj, 0,
                                 align)

@@ -145,7 +145,7 @@ def coslam_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
         rec = dataclasses.replace(rec, vertices=rec.vertices @ transform[:3, :3].T
                                   + transform[:3, 3])
     with timer.section("samples_kdtree"):
-        recon = reconstruction_metrics(rec, gt, cfg.n_points, cfg.completion_threshold,
+        recon = reconstruction_metrics(rec, gt, cfg.samples, cfg.completion_threshold,
                                        cfg.fscore_threshold, cfg.seed, None,
                                        cull="coslam" if n_cams else "none", cull_cameras=n_cams)
     recon = dataclasses.replace(recon, icp_transform=tuple(tuple(float(v) for v in row)

@@ -223,7 +223,7 @@ def run_config(spec: SweepSpec, variant: Variant | None, seed: int, threads: int
     user's --set overrides come last (they win)."""
     overrides = [f"system.seed={seed}", f"system.threads={threads}"]
     if spec.eval_points is not None:
-        overrides.append(f"eval.n_points={spec.eval_points}")
+        overrides.append(f"eval.samples={spec.eval_points}")
     if spec.eval_views is not None:
         overrides.append(f"eval.n_views={spec.eval_views}")
     v = variant or Variant("")

@@ -17,7 +17,7 @@ from tests.cli.slam_subprocess import slam
 
 CHEAP = ("--preset", "tiny", "--views", "2", "--device", "cpu",
          "--set", "realtime.enabled=true", "--set", "realtime.offline=true",
-         "--set", "mesh.voxel_size=0.2", "--set", "eval.n_points=5000",
+         "--set", "mesh.voxel_size=0.2", "--set", "eval.samples=5000",
          "--set", "eval.cull=none", "--set", "eval.view_frames=0", "--set", "system.threads=1")
 
 

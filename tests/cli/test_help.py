@@ -69,7 +69,7 @@ def test_no_type_placeholders_on_flags_nor_braces(command: str) -> None:
 def test_help_shows_the_real_defaults() -> None:
     ev = _help("eval")
     d = EvalConfig()
-    for flag, value in (("--points", d.n_points), ("--views", d.n_views), ("--cull", d.cull),
+    for flag, value in (("--points", d.samples), ("--views", d.n_views), ("--cull", d.cull),
                         ("--seed", d.seed)):
         after = ev.split(flag, 1)[1].split("--", 1)[0]
         assert f"[default: {value}]" in after, (flag, after)

@@ -184,3 +184,16 @@ def test_from_dict_rejects_unknown_and_mistyped_keys() -> None:
 def test_configs_are_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         preset("replica").tracking.iterations = 3  # type: ignore[misc]
+
+
+def test_replica_preset_refines_the_current_pose_as_coslam() -> None:
+    # Co-SLAM's configs/Replica/replica.yaml: optim_cur True (its TUM and ScanNet: False).
+    assert preset("replica").mapping.optimise_current
+
+
+def test_an_old_manifest_key_is_read_under_its_new_name() -> None:
+    from slamcore.config import drop_retired
+
+    data = to_dict(SlamConfig())
+    data["eval"]["n_points"] = data["eval"].pop("samples") + 1
+    assert from_dict(SlamConfig, drop_retired(data)).eval.samples == 200_001

@@ -20,7 +20,7 @@ from slamcore.utils.runtime import Timer
 from slamcore.workflows.evaluate_coslam import VIEWS_FILE, coslam_mesh_eval
 from tests.eval.eval_meshes import grid_plane, moved, room
 
-CFG = EvalConfig(protocol="coslam", n_points=20_000, n_views=12, view_size=120,
+CFG = EvalConfig(protocol="coslam", samples=20_000, n_views=12, view_size=120,
                  view_focal=72.0, view_box="rgbd")
 INTR = Intrinsics(width=64, height=48, fx=24.0, fy=24.0, cx=31.5, cy=23.5)
 
@@ -45,9 +45,9 @@ def nn_spacing(mesh: TriangleMesh, n: int) -> float:
 
 def test_a_mesh_against_itself_scores_zero(tmp_path: Path) -> None:
     gt = room()
-    cfg = dataclasses.replace(CFG, n_points=200_000)  # Co-SLAM's count: spacing << 5 cm
+    cfg = dataclasses.replace(CFG, samples=200_000)  # Co-SLAM's count: spacing << 5 cm
     got = coslam_mesh_eval(gt, gt, cfg, centre_cameras(), INTR, tmp_path, ("rec", "gt"), [])
-    spacing = nn_spacing(gt, cfg.n_points)
+    spacing = nn_spacing(gt, cfg.samples)
     r = got.reconstruction
     assert r.accuracy_m == pytest.approx(spacing, rel=0.15)  # sampling only: no real error
     assert r.completion_m == pytest.approx(spacing, rel=0.15)
@@ -61,7 +61,7 @@ def test_a_mesh_against_itself_scores_zero(tmp_path: Path) -> None:
 def test_a_moved_mesh_reads_one_cm_without_icp_and_zero_with_it(tmp_path: Path) -> None:
     gt = grid_plane(size=1.0, n=51)
     rec = moved(gt, (0.0, 0.0, 0.01))
-    cfg = dataclasses.replace(CFG, n_views=0, n_points=200_000)
+    cfg = dataclasses.replace(CFG, n_views=0, samples=200_000)
     own = dataclasses.replace(cfg, protocol="own", cull="none", icp=False)
     from slamcore.workflows.evaluate import _own_mesh_eval
 
@@ -71,7 +71,7 @@ def test_a_moved_mesh_reads_one_cm_without_icp_and_zero_with_it(tmp_path: Path) 
     with_icp = coslam_mesh_eval(rec, gt, cfg, None, None, tmp_path, ("rec", "gt"), [])
     t = np.asarray(with_icp.reconstruction.icp_transform)
     assert t[2, 3] == pytest.approx(-0.01, abs=1e-6)
-    spacing = nn_spacing(gt, cfg.n_points)
+    spacing = nn_spacing(gt, cfg.samples)
     assert with_icp.reconstruction.accuracy_m == pytest.approx(spacing, rel=0.15)
     assert with_icp.reconstruction.accuracy_m < 0.002
 

@@ -18,7 +18,7 @@ from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.workflows.evaluate import compare_runs, evaluate_files, evaluate_run
 from tests.eval.eval_meshes import moved, room, scaled
 
-CFG = EvalConfig(n_points=20_000, n_views=6, view_size=40, view_focal=25.0, cull_max_cameras=8)
+CFG = EvalConfig(samples=20_000, n_views=6, view_size=40, view_focal=25.0, cull_max_cameras=8)
 HEADLINE = {"ate_rmse_m", "accuracy_m", "completion_m", "completion_ratio", "depth_l1_m", "fps",
             "duration_s"}
 

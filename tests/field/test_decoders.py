@@ -105,3 +105,26 @@ def test_seeded_init_is_reproducible() -> None:
     b = MLP(6, 8, 3, 2, "relu", generator=torch.Generator().manual_seed(0))
     for pa, pb in zip(a.parameters(), b.parameters()):
         torch.testing.assert_close(pa, pb)
+
+
+def test_thesis_section_7_methods_are_our_stated_reading() -> None:
+    # "Our Method": hidden 32, 2 linear layers in both networks, SELU in the SDF network,
+    # Mish in the colour network (the colour output's sigmoid is the field's).
+    ours = decoder_preset("thesis")
+    assert _sequence(sdf_decoder(ours, 80)) == ["linear", "selu", "linear"]
+    assert _sequence(color_decoder(ours, 48)) == ["linear", "mish", "linear"]
+    assert sdf_decoder(ours, 80).widths == (80, 32, 16)
+    alt = decoder_preset("thesis-alt")
+    assert _sequence(sdf_decoder(alt, 80)) == ["linear", *["selu", "linear"] * 4]
+    assert _sequence(color_decoder(alt, 48)) == ["linear", *["mish", "linear"] * 2]
+    assert sdf_decoder(alt, 80).widths == (80, 128, 128, 128, 128, 16)
+
+
+def test_the_two_layer_rule_equals_plain_swish() -> None:
+    # Under the equations' rule a 2-layer network keeps only Swish: the same network.
+    torch.manual_seed(0)
+    a, b = decoder_preset("swish-selu-mish-2"), decoder_preset("swish")
+    gen_a, gen_b = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
+    x = torch.randn(16, 80)
+    torch.testing.assert_close(sdf_decoder(a, 80, gen_a)(x), sdf_decoder(b, 80, gen_b)(x),
+                               rtol=0, atol=0)

@@ -62,7 +62,7 @@ def test_eval_scores_training_and_held_out_views(tiny_sequence: Path, tmp_path: 
     run = tmp_path / "run"
     cfg = build_config("tiny", overrides=["mapping.holdout_every=4"])
     run_job(SlamJob(tiny_sequence, run, cfg, "slam"))
-    report = evaluate_run(run, EvalConfig(n_views=0, n_points=2000, cull="none",
+    report = evaluate_run(run, EvalConfig(n_views=0, samples=2000, cull="none",
                                           view_stride=2))
     data = read_json_object(report.metrics_path, "metrics")
     views = {v["split"]: v for v in data["detail"]["views"]}

@@ -77,7 +77,7 @@ def test_an_evaluation_gives_the_same_metrics_either_way(tmp_path: Path) -> None
     gt = read_ply(SAMPLE / "gt_mesh.ply")
     rec_path = write_ply(tmp_path / "rec.ply", TriangleMesh(vertices=gt.vertices + [0.01, 0, 0],
                                                             faces=gt.faces))
-    cfg = EvalConfig(n_points=20_000, n_views=20, cull_max_edge=0.3)
+    cfg = EvalConfig(samples=20_000, n_views=20, cull_max_edge=0.3)
     cameras = CullCameras(poses=poses, intrinsics=intr)
     got = {}
     for name in ("here", "ahead"):

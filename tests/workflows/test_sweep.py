@@ -138,7 +138,7 @@ def test_grid_names_and_configs(tiny_sequence: Path, tmp_path: Path) -> None:
     assert last.cfg.system.threads == 1  # the --set override wins over the worker's share
     default = plan_sweep(replace(spec, hidden=(), layers=(), overrides=()), threads=4)
     assert default[-1].name == "swish-selu-mish-alt-h128-s1"
-    assert default[-1].cfg.system.threads == 4 and default[-1].cfg.eval.n_points == 2000
+    assert default[-1].cfg.system.threads == 4 and default[-1].cfg.eval.samples == 2000
     assert threads_per_worker(16, 3) == 5 and threads_per_worker(2, 4) == 1
 
 

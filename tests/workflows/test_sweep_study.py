@@ -133,7 +133,7 @@ def test_sweep_folder_with_other_settings_is_refused_by_key(failing) -> None:  #
     # no run folder of this variant exists: sweep.json's recorded settings refuse it
     other = replace(spec, variants=(Variant("tanh"),), eval_points=3000,
                     overrides=(*spec.overrides, "mapping.iterations=7"))
-    with pytest.raises(ConfigError, match=r"other settings: eval.n_points, "
+    with pytest.raises(ConfigError, match=r"other settings: eval.samples, "
                                           r"mapping.iterations differ"):
         run_sweep(other)
     assert not (Path(spec.out) / "tanh-h32-s0").exists()
