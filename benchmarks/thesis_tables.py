@@ -217,14 +217,19 @@ def table_markdown(args: argparse.Namespace, runs: list[Run], command: str) -> s
 def measure(args: argparse.Namespace, sequence: Path) -> int:
     """Time --measure frames of one relu run; print the per-frame cost and the study's."""
     from slamcore.data.sequence import Sequence
+    from slamcore.workflows.progress import ProgressEvent
     from slamcore.workflows.slam import SlamJob, run_job
 
     cfg = build_config("replica", decoder="relu", overrides=[
         f"system.threads={args.threads}", f"system.device={args.device}"])
     marks: list[tuple[float, float]] = [(time.process_time(), time.perf_counter())]
+
+    def tick(ev: ProgressEvent) -> None:  # one mark as each frame is done
+        if ev.stage == "slam" and ev.done == len(marks):
+            marks.append((time.process_time(), time.perf_counter()))
+
     run_job(SlamJob(sequence, args.work / f"measure-{time.strftime('%H%M%S')}", cfg, "slam",
-                    stop_after=args.measure),
-            lambda _ev: marks.append((time.process_time(), time.perf_counter())))
+                    stop_after=args.measure), tick)
     wall = [b[1] - a[1] for a, b in zip(marks, marks[1:])]
     cpu = [b[0] - a[0] for a, b in zip(marks, marks[1:])]
     n = len(Sequence(sequence))
