@@ -49,7 +49,7 @@ COLUMNS = {"Co-SLAM": "relu", "Our Method": "thesis"}
 #: Table 7.1's rows: (thesis row label, metrics.json key, scale to the table's unit, lower better).
 ROWS = (("Accuracy (cm, lower better)", "accuracy_m", 100.0, True),
         ("Completion (cm, lower better)", "completion_m", 100.0, True),
-        ("Completion ratio (%, higher better)", "completion_ratio", 100.0, False),
+        ("Completion ratio (%, higher better)", "completion_ratio", 1.0, False),
         ("Depth L1 (cm, lower better)", "depth_l1_m", 100.0, True))
 DENSE_ROWS = (("Accuracy at the dense count (cm)", "accuracy_m", 100.0, True),
               ("Completion at the dense count (cm)", "completion_m", 100.0, True))

@@ -306,8 +306,12 @@ class EvalConfig:
     #: "rgbd" (0.3, 0.6, 0.6), or "auto" (replica when the sequence or GT path names Replica,
     #: or for a bare mesh as Co-SLAM's --dataset_type default; else rgbd).
     view_box: ViewBox = "auto"
-    cull_stride: int = setting(1, ge=1)  # coslam: every n-th trajectory camera culls (Co-SLAM's script: 2)
-    virtual_cameras: str = ""  # coslam: folder of 4x4 c2w .txt files (OpenCV) adding views
+    #: coslam: the fixed ground truth is culled with every n-th pose of the sequence's whole
+    #: ground-truth trajectory (Co-SLAM's `--skip 2`), plus the virtual cameras.
+    cull_stride: int = setting(2, ge=1)
+    #: coslam: a folder of 4x4 c2w .txt files (OpenCV) used instead of the placement rule's
+    #: virtual cameras (slamcore.mesh.virtual_cameras).
+    virtual_cameras: str = ""
     max_view_draws: int = setting(200, ge=1)  # coslam: draws per accepted view before the view is given up
     #: View synthesis: frames rendered per split (training / held out, evenly subsampled;
     #: 0 = skip; about 1 CPU-second a 320x240 frame at stride 4, README "View-synthesis

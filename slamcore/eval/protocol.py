@@ -98,11 +98,23 @@ class ProtocolRecord:
     virtual_cameras: int
     alignment: str  # "none" or "ICP point-to-point, max correspondence 0.1 m, identity start"
     note: str = ""  # e.g. why no culling was possible
+    fixed_gt: str = ""  # coslam: the fixed culled ground truth used (folder, faces, area)
+    camera_stride: int = 0  # coslam: every n-th pose of the whole ground-truth trajectory
 
     def culling_text(self) -> str:
         if self.culling == "none":
             return "none" + (f" ({self.note})" if self.note else "")
-        subset = ("every camera of the trajectory" if self.cull_cameras == self.trajectory_cameras
-                  else f"a subset of the trajectory's {self.trajectory_cameras} cameras")
+        if self.camera_stride:
+            subset = (f"{_every(self.camera_stride)} of the whole ground-truth "
+                      f"trajectory's {self.trajectory_cameras}")
+        elif self.cull_cameras == self.trajectory_cameras:
+            subset = "every camera of the trajectory"
+        else:
+            subset = f"a subset of the trajectory's {self.trajectory_cameras} cameras"
         virt = f" + {self.virtual_cameras} virtual" if self.virtual_cameras else ""
         return f"{self.culling}, {self.cull_cameras} cameras ({subset}){virt}"
+
+
+def _every(n: int) -> str:
+    """ "every pose", "every 2nd pose", ... """
+    return "every pose" if n == 1 else f"every {n}{ {2: 'nd', 3: 'rd'}.get(n, 'th')} pose"

@@ -39,6 +39,8 @@ class ReconstructionResult:
     cull: str = "none"
     cull_cameras: int = 0
     icp_transform: tuple[tuple[float, ...], ...] | None = None
+    #: The accuracy of the ground truth against itself at the same count (sampling floor).
+    accuracy_floor_m: float | None = None
 
 
 @dataclass(frozen=True)

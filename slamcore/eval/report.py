@@ -53,6 +53,8 @@ class Headline:
 
     ate_rmse_m: float | None = None
     accuracy_m: float | None = None
+    #: The ground truth's accuracy against itself at the same sample count (the floor).
+    accuracy_floor_m: float | None = None
     completion_m: float | None = None
     completion_ratio: float | None = None
     depth_l1_m: float | None = None
@@ -97,6 +99,7 @@ class Metrics:
         return Headline(
             ate_rmse_m=self.ate.rmse if self.ate else None,
             accuracy_m=rec.accuracy_m if rec else None,
+            accuracy_floor_m=rec.accuracy_floor_m if rec else None,
             completion_m=rec.completion_m if rec else None,
             completion_ratio=rec.completion_ratio if rec else None,
             depth_l1_m=self.depth.depth_l1_m if self.depth else None,
@@ -200,10 +203,25 @@ def detail_table(m: Metrics) -> str:
     h = m.headline()
     for key, title, factor, _ in COLUMNS + VIEW_COLUMNS:
         if getattr(h, key) is not None:
-            lines.append(f"| {title} | {_cell(getattr(h, key), factor)} |")
+            lines.append(f"| {_title(key, title, m)} | {_cell(getattr(h, key), factor)} |")
+        if key == "accuracy_m" and h.accuracy_floor_m is not None:
+            samples = m.reconstruction.n_points if m.reconstruction else 0
+            lines.append(f"| Acc. floor [cm] (GT against itself, {samples:,} samples) | "
+                         f"{_cell(h.accuracy_floor_m, 100.0)} |")
     lines += _extra_rows(m)
     lines += _protocol_rows(m)
     return "\n".join(lines) + "\n"
+
+
+#: What each protocol's Depth L1 measures (never one unexplained label for both).
+DEPTH_TITLES = {"own": "Depth L1, random views in the GT box [cm]",
+                "coslam": "Depth L1, Co-SLAM's views of observed GT [cm]"}
+
+
+def _title(key: str, title: str, m: Metrics) -> str:
+    if key == "depth_l1_m" and m.protocol is not None:
+        return DEPTH_TITLES.get(m.protocol.protocol, title)
+    return title
 
 
 def _protocol_rows(m: Metrics) -> list[str]:
@@ -211,6 +229,8 @@ def _protocol_rows(m: Metrics) -> list[str]:
     if p := m.protocol:
         rows += [f"| protocol | {p.protocol} |", f"| mesh extraction | {p.extraction} |",
                  f"| culling | {p.culling_text()} |", f"| alignment | {p.alignment} |"]
+        if p.fixed_gt:
+            rows.append(f"| fixed culled ground truth | {p.fixed_gt} |")
     rows += [f"| note | {note} |" for note in m.notes]
     return rows
 

@@ -167,18 +167,20 @@ def _check_inputs(mode: str, poses: NDArray[np.float64], depth_maps: NDArray | N
 
 
 def depth_at_pixels(scene: o3d.t.geometry.RaycastingScene, c2w: NDArray[np.float64],
-                    intr: Intrinsics, keys: NDArray[np.int64]) -> NDArray[np.float32]:
-    """The mesh's depth at the centres of the pixels `keys` (row-major indices row * W + col):
-    one ray per distinct pixel, or, for more keys than an eighth of the pixels, the whole
-    depth image (one ray per pixel).
+                    intr: Intrinsics, keys: NDArray[np.int64], offset: float = 0.0
+                    ) -> NDArray[np.float32]:
+    """The mesh's depth along the rays through image points (col + offset, row + offset) of
+    the pixels `keys` (row-major indices row * W + col): one ray per distinct pixel, or, with
+    no offset and more keys than an eighth of the pixels, the whole depth image.
 
     Shape: keys (K,) -> (K,) float32, 0 where nothing is hit.
     """
     n_pix = intr.height * intr.width
-    if 8 * len(keys) >= n_pix:  # many: the whole image costs less than finding the distinct
+    if offset == 0.0 and 8 * len(keys) >= n_pix:  # many: the whole image costs less
         return cast_depth(scene, c2w[None], intr).reshape(-1)[keys]
     idx, inverse = np.unique(keys, return_inverse=True)
-    u, v = (idx % intr.width).astype(np.float64), (idx // intr.width).astype(np.float64)
+    u = (idx % intr.width).astype(np.float64) + offset
+    v = (idx // intr.width).astype(np.float64) + offset
     dirs = directions(intr, u, v) @ c2w[:3, :3].T
     depth = ray_depth(scene, np.concatenate([np.broadcast_to(c2w[:3, 3], dirs.shape), dirs],
                                             axis=1).astype(np.float32))

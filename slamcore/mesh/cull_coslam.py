@@ -5,13 +5,16 @@ that some candidate vertex falls in instead of whole rendered depth maps (the sa
 Per camera and vertex (pixel u = floor(px), v = floor(py), both clipped to the image):
 - in frustum: 0 <= px <= W - 1, 0 <= py <= H - 1, z > 0;
 - observed: in frustum and z < depth(u, v) + eps, where depth is the mesh's own double-sided
-  depth at that pixel's centre, 0 (so never observed) where nothing is hit within `far`.
+  depth at the centre of the pixel that holds the vertex, image point (u + 0.5, v + 0.5):
+  Co-SLAM reads pyrender's depth image at [v, u], and OpenGL samples pixel [v, u] at its
+  centre, half a pixel from the corner (u, v) its projection starts from; 0 (so never
+  observed) where nothing is hit within `far`.
 A face is kept when one of its vertices is in the frustum of a trajectory camera and one of
 its vertices is observed by any camera (trajectory or virtual). No subdivision (Co-SLAM's
 script has the option but does not use it).
 
 Convention: poses are c2w 4x4 in metres, OpenCV camera axes; depth is z along the optical
-axis; pixel (u, v) has its centre at image coordinates (u, v).
+axis; image coordinates are those of the intrinsics (px = fx x / z + cx).
 """
 
 from __future__ import annotations
@@ -51,9 +54,13 @@ class CoslamCull:
     virtual_cameras: int
 
 
-def _camera_masks(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.float64],
-                  c2w: NDArray[np.float64], intr: Intrinsics, eps: float, far: float
-                  ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+#: Where Co-SLAM's occlusion look-up samples the pixel [v, u]: (u + 0.5, v + 0.5).
+PIXEL_CENTRE = 0.5
+
+
+def coslam_masks(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.float64],
+                 c2w: NDArray[np.float64], intr: Intrinsics, eps: float, far: float
+                 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """(in frustum, observed) of `points` in one camera. Shape: points (N, 3) -> (N,), (N,)."""
     px, py, z = project(points, c2w, intr)
     z = z + 1e-8
@@ -64,7 +71,7 @@ def _camera_masks(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.floa
         col = np.clip(px[idx], 0, intr.width - 1).astype(np.int64)
         row = np.clip(py[idx], 0, intr.height - 1).astype(np.int64)
         keys = row * intr.width + col
-        depth = depth_at_pixels(scene, c2w, intr, keys)
+        depth = depth_at_pixels(scene, c2w, intr, keys, PIXEL_CENTRE)
         observed[idx] = z[idx] < np.where(depth <= far, depth, 0.0).astype(np.float64) + eps
     return inside, observed
 
@@ -87,7 +94,7 @@ def coslam_visibility(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intr
         todo = np.nonzero(~(in_frustum & observed) if real else ~observed)[0]
         if not len(todo):
             continue
-        inside, obs = _camera_masks(scene, mesh.vertices[todo], c2w, intr, eps, far)
+        inside, obs = coslam_masks(scene, mesh.vertices[todo], c2w, intr, eps, far)
         if real:
             in_frustum[todo[inside]] = True
         observed[todo[obs]] = True

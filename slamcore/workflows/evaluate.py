@@ -53,8 +53,10 @@ from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import cull_mesh, subsample_cameras
 from slamcore.utils.runtime import Timer, available_cores
+from slamcore.workflows.coslam_gt import FOLDER as COSLAM_FOLDER
+from slamcore.workflows.coslam_gt import FixedGroundTruth, fixed_ground_truth
 from slamcore.workflows.cull_ahead import CullAhead, CullJob, worth_culling_ahead
-from slamcore.workflows.evaluate_coslam import ICP_TEXT, VIEWS_FILE, coslam_mesh_eval
+from slamcore.workflows.evaluate_coslam import ICP_TEXT, coslam_mesh_eval, read_virtual_cameras
 from slamcore.workflows.progress import Phases, ProgressCallback, no_progress
 
 log = logging.getLogger(__name__)
@@ -62,11 +64,15 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class CullCameras:
-    """Cameras to cull the meshes to. Shape: poses (N, 4, 4) c2w; depth_maps (N, H, W)."""
+    """Cameras to cull the meshes to, and the prepared sequence they come from (whose whole
+    ground-truth trajectory culls Co-SLAM's fixed ground truth). Shape: poses (N, 4, 4) c2w;
+    depth_maps (N, H, W)."""
 
     poses: NDArray[np.float64]
     intrinsics: Intrinsics
     depth_maps: NDArray[np.float32] | None = None
+    sequence: Path | None = None
+    gt_traj: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,7 @@ class SequenceInfo:
     gt_traj: Path | None
     gt_mesh: Path | None
     source: str = ""  # the sequence's source format (picks Co-SLAM's view box under "auto")
+    folder: Path | None = None
 
 
 def read_sequence_info(folder: Path) -> SequenceInfo:
@@ -95,7 +102,7 @@ def read_sequence_info(folder: Path) -> SequenceInfo:
     meta = read_meta(folder / META_FILE)
     traj, mesh = folder / GT_FILE, folder / MESH_FILE
     return SequenceInfo(meta.intrinsics, traj if traj.is_file() else None,
-                        mesh if mesh.is_file() else None, meta.source_format)
+                        mesh if mesh.is_file() else None, meta.source_format, folder)
 
 
 __all__ = ["check_protocol", "eval_config"]
@@ -211,6 +218,31 @@ def _own_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
     return recon, depth, rec, gt, n_cams
 
 
+def _fixed_gt(gt: TriangleMesh, cameras: CullCameras | None, cfg: EvalConfig, out_dir: Path
+              ) -> FixedGroundTruth | None:
+    """Co-SLAM's fixed culled ground truth of the cameras' sequence; None without cameras (a
+    bare mesh: evaluated unculled, with a note)."""
+    if cameras is None:
+        return None
+    if cameras.gt_traj is None or cameras.sequence is None:
+        raise EvaluationError(
+            f"Co-SLAM's protocol scores against a ground truth culled once with the whole "
+            f"ground-truth trajectory: it needs the sequence's ground-truth mesh and trajectory, "
+            f"and {cameras.sequence or 'the sequence'} has no {GT_FILE}")
+    given = read_virtual_cameras(Path(cfg.virtual_cameras)) if cfg.virtual_cameras else None
+    return fixed_ground_truth(gt, cameras.gt_traj, cameras.intrinsics, cfg,
+                              cameras.sequence / COSLAM_FOLDER, Path(out_dir) / COSLAM_FOLDER,
+                              given)
+
+
+def _fixed_text(fixed: FixedGroundTruth | None) -> str:
+    if fixed is None:
+        return ""
+    return (f"{fixed.folder} ({'reused' if fixed.reused else 'made now'}: "
+            f"{len(fixed.mesh.faces)} faces, {fixed.area_m2:.2f} m², {len(fixed.unseen)} "
+            f"unseen points)")
+
+
 def _extraction(mesh_path: Path) -> str:
     origin = read_origin(mesh_path)
     if origin is None:
@@ -232,14 +264,18 @@ def _mesh_part(parts: _Parts, mesh_path: Path, gt_mesh_path: Path, cfg: EvalConf
     n_traj = 0 if cameras is None else len(cameras.poses)
     if cfg.protocol == "coslam":
         parts.phases.start("Co-SLAM protocol: culling, sampling, depth views")
-        got = coslam_mesh_eval(rec, gt, cfg, None if cameras is None else cameras.poses,
-                               None if cameras is None else cameras.intrinsics, out_dir, names,
+        fixed = _fixed_gt(gt, cameras, cfg, out_dir)
+        got = coslam_mesh_eval(rec, gt, cfg, fixed, out_dir, names,
                                [*hints, str(gt_mesh_path)], timer)
         recon, depth, rec, gt, n_cams = (got.reconstruction, got.depth, got.aligned_rec,
                                          got.culled_gt, got.cameras)
         record = ProtocolRecord("coslam", _extraction(mesh_path),
-                                "occlusion" if n_cams else "none", n_cams, n_traj,
-                                got.virtual_cameras, ICP_TEXT)
+                                "occlusion" if n_cams else "none", n_cams,
+                                fixed.trajectory_poses if fixed else n_traj,
+                                got.virtual_cameras, ICP_TEXT, fixed_gt=_fixed_text(fixed),
+                                camera_stride=fixed.stride if fixed else 0)
+        if got.views_file is not None:
+            parts.written.append(got.views_file)
     else:
         recon, depth, rec, gt, n_cams = _own_mesh_eval(rec, gt, cfg, cameras, names, timer,  # type: ignore[assignment]
                                                        parts.phases, gt_ahead)
@@ -256,8 +292,6 @@ def _mesh_part(parts: _Parts, mesh_path: Path, gt_mesh_path: Path, cfg: EvalConf
         parts.written += list(write_error_mesh(rec, errors, cfg.completion_threshold,
                                                out_dir / "mesh_error.ply",
                                                out_dir / "mesh_error.png", up))
-    if (out_dir / VIEWS_FILE).is_file() and cfg.protocol == "coslam":
-        parts.written.append(out_dir / VIEWS_FILE)
 
 
 @threadpool_limits.wrap(limits=1, user_api="blas")  # BLAS threads only spin on numpy's 3x3 products
@@ -339,7 +373,8 @@ def run_cameras(seq: SequenceInfo, est_path: Path | None, cfg: EvalConfig
         poses = (est if est is not None else gt).poses  # type: ignore[union-attr]
     else:
         return None
-    return CullCameras(poses=poses, intrinsics=seq.intrinsics)
+    return CullCameras(poses=poses, intrinsics=seq.intrinsics, sequence=seq.folder,
+                       gt_traj=seq.gt_traj)
 
 
 @threadpool_limits.wrap(limits=1, user_api="blas")

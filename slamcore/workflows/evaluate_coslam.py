@@ -1,7 +1,8 @@
-"""The mesh part of `slam eval --protocol coslam`: Co-SLAM's culling with every trajectory
-camera (plus virtual ones), ICP of the reconstruction's vertices to the GT's, accuracy /
-completion / ratio from 200k samples, and Co-SLAM's Depth L1 over views saved beside the
-metrics (`depth_views_coslam.npz`) and reused by the next evaluation of the same GT.
+"""The mesh part of `slam eval --protocol coslam`: the reconstruction culled with the cameras
+of the sequence's fixed culled ground truth (workflows/coslam_gt.py: every 2nd ground-truth
+pose plus virtual cameras), ICP of its vertices to the GT's, accuracy / completion / ratio
+from `eval.samples` samples with the sampling floor beside accuracy, and Co-SLAM's Depth L1
+over seeded views saved beside the fixed ground truth and reused by every run.
 
 Convention: poses c2w 4x4 in metres, OpenCV axes; virtual camera files hold one 4x4 c2w.
 """
@@ -9,7 +10,6 @@ Convention: poses c2w 4x4 in metres, OpenCV axes; virtual camera files hold one 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,15 +29,14 @@ from slamcore.eval.coslam_depth import (
 from slamcore.eval.depth import view_intrinsics
 from slamcore.eval.protocol import COSLAM_ICP_THRESHOLD
 from slamcore.eval.reconstruction import ReconstructionResult, icp_align, reconstruction_metrics
-from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull_coslam import coslam_cull
 from slamcore.utils.atomic import atomic_write
 from slamcore.utils.runtime import Timer
+from slamcore.workflows.coslam_gt import FixedGroundTruth, accuracy_floor, fingerprint
 
 log = logging.getLogger(__name__)
 
-VIEWS_FILE = "depth_views_coslam.npz"
 ICP_TEXT = f"ICP point-to-point on vertices, max correspondence {COSLAM_ICP_THRESHOLD} m, " \
            "identity start"
 
@@ -53,6 +52,8 @@ class CoslamOutcome:
     culled_gt: TriangleMesh
     cameras: int
     virtual_cameras: int
+    fixed: FixedGroundTruth | None
+    views_file: Path | None
 
 
 def read_virtual_cameras(folder: Path) -> NDArray[np.float64]:
@@ -83,22 +84,18 @@ def box_kind(cfg: EvalConfig, hints: list[str]) -> str:
     return "rgbd"
 
 
-def _fingerprint(mesh: TriangleMesh) -> str:
-    h = hashlib.sha256(np.ascontiguousarray(mesh.vertices, np.float64).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, np.int64).tobytes())
-    return h.hexdigest()[:16]
-
-
 def _views(gt: TriangleMesh, unseen: NDArray[np.float64], cfg: EvalConfig, kind: str,
-           path: Path) -> tuple[NDArray[np.float64], int, bool]:
-    """Saved views when `path` holds ones for this GT, count, seed and box; else new ones
-    (saved). Returns (poses (N, 4, 4), candidates drawn, reused)."""
-    key = f"{_fingerprint(gt)}:{cfg.n_views}:{cfg.seed}:{kind}:{cfg.view_size}:{cfg.view_focal}"
+           folder: Path) -> tuple[NDArray[np.float64], int, bool, Path]:
+    """Saved views when `folder` holds ones for this GT, count, seed and box; else new ones
+    (saved there). Returns (poses (N, 4, 4), candidates drawn, reused, file)."""
+    path = folder / f"sampled_poses_{cfg.n_views}.npz"
+    key = (f"{fingerprint(gt.vertices, gt.faces)}:{fingerprint(unseen)}:{cfg.n_views}:"
+           f"{cfg.seed}:{kind}:{cfg.view_size}:{cfg.view_focal}:{cfg.max_view_draws}")
     if path.is_file():
         with np.load(path) as saved:
             if str(saved["key"]) == key:
                 log.info("Co-SLAM depth L1: reusing the views in %s", path)
-                return saved["poses"], int(saved["drawn"]), True
+                return saved["poses"], int(saved["drawn"]), True, path
         log.info("Co-SLAM depth L1: %s is for another GT mesh or settings; resampling", path)
     poses, drawn = sample_views(view_box(gt, kind), unseen, cfg.n_views, cfg.seed,
                                 view_intrinsics(cfg.view_size, cfg.view_focal),
@@ -109,63 +106,64 @@ def _views(gt: TriangleMesh, unseen: NDArray[np.float64], cfg: EvalConfig, kind:
             np.savez(f, poses=poses, drawn=drawn, key=key)
 
     atomic_write(path, write)
-    return poses, drawn, False
+    return poses, drawn, False, path
 
 
-def _cull_both(rec: TriangleMesh, gt: TriangleMesh, poses: NDArray[np.float64],
-               intr: Intrinsics, virtual: NDArray[np.float64] | None, names: tuple[str, str]
-               ) -> tuple[TriangleMesh, TriangleMesh, NDArray[np.float64]]:
-    rec_c = coslam_cull(rec, poses, intr, virtual)
-    gt_c = coslam_cull(gt, poses, intr, virtual)
-    for culled, name in ((rec_c, names[0]), (gt_c, names[1])):
-        if culled.mesh.is_empty:
-            raise EvaluationError(f"mesh {name}: no face is seen by the cameras after Co-SLAM "
-                                  "culling (wrong poses or frame?)")
-    return rec_c.mesh, gt_c.mesh, gt_c.unseen_points
+def _cull_rec(rec: TriangleMesh, fixed: FixedGroundTruth, name: str) -> TriangleMesh:
+    """The reconstruction culled with the fixed ground truth's own cameras (Co-SLAM culls
+    both meshes with the same ground-truth poses and virtual cameras)."""
+    culled = coslam_cull(rec, fixed.cameras, fixed.intrinsics, fixed.virtual)
+    if culled.mesh.is_empty:
+        raise EvaluationError(f"mesh {name}: no face is seen by the cameras after Co-SLAM "
+                              "culling (wrong poses or frame?)")
+    return culled.mesh
 
 
 def coslam_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
-                     poses: NDArray[np.float64] | None, intr: Intrinsics | None,
-                     out_dir: Path, names: tuple[str, str], hints: list[str],
-                     timer: Timer | None = None) -> CoslamOutcome:
-    """Co-SLAM's protocol on two meshes; `poses` None (no cameras) evaluates unculled.
-    Phases are timed into `timer` (culling, icp, samples_kdtree, view_sampling, depth_views)."""
+                     fixed: FixedGroundTruth | None, out_dir: Path, names: tuple[str, str],
+                     hints: list[str], timer: Timer | None = None) -> CoslamOutcome:
+    """Co-SLAM's protocol on two meshes against the fixed culled ground truth `fixed` (None:
+    a bare mesh, evaluated unculled). Phases are timed into `timer` (culling, icp,
+    samples_kdtree, floor, view_sampling, depth_views)."""
     timer = timer or Timer()
     unseen = np.zeros((0, 3))
-    n_cams = n_virtual = 0
     with timer.section("culling"):
-        if poses is not None and intr is not None:
-            poses = np.asarray(poses)[:: max(cfg.cull_stride, 1)]
-            virtual = (read_virtual_cameras(Path(cfg.virtual_cameras)) if cfg.virtual_cameras
-                       else None)
-            rec, gt, unseen = _cull_both(rec, gt, poses, intr, virtual, names)
-            n_cams, n_virtual = len(poses), 0 if virtual is None else len(virtual)
+        if fixed is not None:
+            rec, gt, unseen = _cull_rec(rec, fixed, names[0]), fixed.mesh, fixed.unseen
     with timer.section("icp"):
         transform = icp_align(rec.vertices, gt.vertices, COSLAM_ICP_THRESHOLD)
         rec = dataclasses.replace(rec, vertices=rec.vertices @ transform[:3, :3].T
                                   + transform[:3, 3])
+    n_cams = 0 if fixed is None else len(fixed.cameras)
     with timer.section("samples_kdtree"):
         recon = reconstruction_metrics(rec, gt, cfg.samples, cfg.completion_threshold,
                                        cfg.fscore_threshold, cfg.seed, None,
                                        cull="coslam" if n_cams else "none", cull_cameras=n_cams)
-    recon = dataclasses.replace(recon, icp_transform=tuple(tuple(float(v) for v in row)
-                                                           for row in transform))
-    depth = _depth(rec, gt, unseen, cfg, box_kind(cfg, hints), out_dir, timer)
-    return CoslamOutcome(recon, depth, rec, gt, n_cams, n_virtual)
+    with timer.section("floor"):
+        floor = (accuracy_floor(fixed, cfg.samples, cfg.seed) if fixed is not None else
+                 reconstruction_metrics(gt, gt, cfg.samples, seed=cfg.seed).accuracy_m)
+    recon = dataclasses.replace(recon, accuracy_floor_m=floor,
+                                icp_transform=tuple(tuple(float(v) for v in row)
+                                                    for row in transform))
+    folder = fixed.folder if fixed is not None else Path(out_dir)
+    depth, views = _depth(rec, gt, unseen, cfg, box_kind(cfg, hints), folder, timer)
+    return CoslamOutcome(recon, depth, rec, gt, n_cams,
+                         0 if fixed is None else len(fixed.virtual), fixed, views)
 
 
 def _depth(rec: TriangleMesh, gt: TriangleMesh, unseen: NDArray[np.float64], cfg: EvalConfig,
-           kind: str, out_dir: Path, timer: Timer) -> CoslamDepthResult | None:
+           kind: str, folder: Path, timer: Timer
+           ) -> tuple[CoslamDepthResult | None, Path | None]:
     if cfg.n_views <= 0:
-        return None
+        return None, None
     with timer.section("view_sampling"):
-        poses, drawn, reused = _views(gt, unseen, cfg, kind, Path(out_dir) / VIEWS_FILE)
+        poses, drawn, reused, path = _views(gt, unseen, cfg, kind, folder)
     with timer.section("depth_views"):
         try:
             if len(poses) == 0:
                 raise EvaluationError("Co-SLAM depth L1: no view avoids the unseen GT points")
             return coslam_depth_l1(rec, gt, poses, kind, drawn, cfg.seed, reused,
-                                   cfg.view_size, cfg.view_focal)
+                                   cfg.view_size, cfg.view_focal), path
         except EvaluationError as exc:
             log.warning("%s", exc)
-            return None
+            return None, path

@@ -102,7 +102,7 @@ def test_protocol_and_bare_mesh_through_a_real_slam_process(tmp_path: Path) -> N
                         text=True, timeout=300)
     assert ok.returncode == 0, ok.stderr
     assert "--sequence SEQ" in ok.stderr  # the warning
-    table = ok.stdout
+    table = " ".join(ok.stdout.split())  # cells wrap at the terminal's width
     assert "no culling" in table and "--sequence SEQ" in table
     assert "protocol" in table and "own" in table and "alignment" in table
     assert "unknown (no gt_mesh.json beside the mesh)" in table
@@ -130,9 +130,12 @@ def test_coslam_protocol_from_the_command_line(tmp_path: Path) -> None:
     data = json.loads((run / "metrics.json").read_text())
     p = data["protocol"]
     assert p["protocol"] == "coslam" and p["culling"] == "occlusion"
-    assert p["cull_cameras"] == p["trajectory_cameras"] == 40  # every camera
+    assert p["cull_cameras"] == 20 and p["trajectory_cameras"] == 40  # every 2nd GT pose
     assert "ICP" in p["alignment"] and "0.1 m" in p["alignment"]
     icp = data["detail"]["reconstruction"]["icp_transform"]
     assert abs(icp[2][3] + 0.01) < 1e-6  # the 1 cm offset is taken out by the ICP
-    assert (run / "depth_views_coslam.npz").is_file()
-    assert "every camera of the trajectory" in " ".join(result.output.split())
+    assert (seq / "coslam" / "sampled_poses_4.npz").is_file()  # beside the fixed GT
+    assert (seq / "coslam" / "gt_mesh_cull_virt_cams.ply").is_file()
+    text = " ".join(result.output.split())
+    assert "every 2nd pose of the whole ground-truth trajectory's 40" in text
+    assert "Acc. floor [cm]" in text and data["accuracy_floor_m"] > 0

@@ -17,7 +17,8 @@ from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import keep_faces
 from slamcore.mesh.cull_coslam import coslam_cull
 from slamcore.utils.runtime import Timer
-from slamcore.workflows.evaluate_coslam import VIEWS_FILE, coslam_mesh_eval
+from slamcore.workflows.coslam_gt import FixedGroundTruth, cull_ground_truth
+from slamcore.workflows.evaluate_coslam import coslam_mesh_eval
 from tests.eval.eval_meshes import grid_plane, moved, room
 
 CFG = EvalConfig(protocol="coslam", samples=20_000, n_views=12, view_size=120,
@@ -35,6 +36,13 @@ def centre_cameras() -> np.ndarray:
     return look_at(np.tile(origin, (len(dirs), 1)), origin + dirs)
 
 
+def fixed(gt: TriangleMesh, folder: Path, cams: np.ndarray | None = None) -> FixedGroundTruth:
+    """The fixed ground truth of `gt` culled with `cams` (default: the centre cameras) and
+    no virtual camera, in memory."""
+    cams = centre_cameras() if cams is None else cams
+    return cull_ground_truth(gt, cams, INTR, folder, np.zeros((0, 4, 4)))
+
+
 def nn_spacing(mesh: TriangleMesh, n: int) -> float:
     """Mean nearest-neighbour distance between two independent uniform samples of n points
     on a surface of area A (2-D Poisson process): 1 / (2 sqrt(n / A))."""
@@ -46,7 +54,7 @@ def nn_spacing(mesh: TriangleMesh, n: int) -> float:
 def test_a_mesh_against_itself_scores_zero(tmp_path: Path) -> None:
     gt = room()
     cfg = dataclasses.replace(CFG, samples=200_000)  # Co-SLAM's count: spacing << 5 cm
-    got = coslam_mesh_eval(gt, gt, cfg, centre_cameras(), INTR, tmp_path, ("rec", "gt"), [])
+    got = coslam_mesh_eval(gt, gt, cfg, fixed(gt, tmp_path), tmp_path, ("rec", "gt"), [])
     spacing = nn_spacing(gt, cfg.samples)
     r = got.reconstruction
     assert r.accuracy_m == pytest.approx(spacing, rel=0.15)  # sampling only: no real error
@@ -68,7 +76,7 @@ def test_a_moved_mesh_reads_one_cm_without_icp_and_zero_with_it(tmp_path: Path) 
     no_icp = _own_mesh_eval(rec, gt, own, None, ("rec", "gt"), Timer())[0]
     assert no_icp.accuracy_m == pytest.approx(0.01, rel=0.02)  # + ~1 mm sample spacing
     assert no_icp.completion_m == pytest.approx(0.01, rel=0.02)
-    with_icp = coslam_mesh_eval(rec, gt, cfg, None, None, tmp_path, ("rec", "gt"), [])
+    with_icp = coslam_mesh_eval(rec, gt, cfg, None, tmp_path, ("rec", "gt"), [])
     t = np.asarray(with_icp.reconstruction.icp_transform)
     assert t[2, 3] == pytest.approx(-0.01, abs=1e-6)
     spacing = nn_spacing(gt, cfg.samples)
@@ -87,11 +95,12 @@ def test_deleting_surface_raises_coslam_depth_l1_but_not_the_own_one(tmp_path: P
     from slamcore.workflows.evaluate import _own_mesh_eval
 
     gt = room(subdivisions=4)
-    cams = centre_cameras()
     values, own_values = [], []
     for k, share in enumerate((0.0, 0.25, 0.5)):
         rec = _without_share(gt, share)
-        got = coslam_mesh_eval(rec, gt, CFG, cams, INTR, tmp_path / f"c{k}", ("rec", "gt"), [])
+        (tmp_path / f"c{k}").mkdir()
+        got = coslam_mesh_eval(rec, gt, CFG, fixed(gt, tmp_path / f"c{k}"), tmp_path / f"c{k}",
+                               ("rec", "gt"), [])
         assert got.depth is not None
         values.append(got.depth.depth_l1_m)
         own = dataclasses.replace(CFG, protocol="own", cull="none", view_size=60,
@@ -128,13 +137,14 @@ def test_culling_rules_of_coslam() -> None:
 def test_views_are_saved_and_reused(tmp_path: Path) -> None:
     gt = room()
     rec = moved(gt, (0.0, 0.0, 0.02))
-    first = coslam_mesh_eval(rec, gt, CFG, centre_cameras(), INTR, tmp_path, ("r", "g"), [])
-    assert (tmp_path / VIEWS_FILE).is_file() and first.depth is not None
-    second = coslam_mesh_eval(rec, gt, CFG, centre_cameras(), INTR, tmp_path, ("r", "g"), [])
+    first = coslam_mesh_eval(rec, gt, CFG, fixed(gt, tmp_path), tmp_path, ("r", "g"), [])
+    assert first.views_file == tmp_path / f"sampled_poses_{CFG.n_views}.npz"
+    assert first.views_file.is_file() and first.depth is not None
+    second = coslam_mesh_eval(rec, gt, CFG, fixed(gt, tmp_path), tmp_path, ("r", "g"), [])
     assert second.depth is not None and second.depth.reused_views
     assert second.depth.depth_l1_m == first.depth.depth_l1_m
     other = dataclasses.replace(CFG, seed=1)
-    third = coslam_mesh_eval(rec, gt, other, centre_cameras(), INTR, tmp_path, ("r", "g"), [])
+    third = coslam_mesh_eval(rec, gt, other, fixed(gt, tmp_path), tmp_path, ("r", "g"), [])
     assert third.depth is not None and not third.depth.reused_views
 
 

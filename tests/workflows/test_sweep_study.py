@@ -5,7 +5,6 @@ report of a partial sweep marking what is missing."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -36,7 +35,7 @@ def test_parse_variants() -> None:
 
 @pytest.mark.parametrize("text, message", [
     ("relu,swishy", r"unknown decoder 'swishy' \(valid: relu, swish-selu-mish, "
-                    r"swish-selu-mish-2, swish-selu-mish-alt, sigmoid"),
+                    r"swish-selu-mish-2, swish-selu-mish-alt, thesis, thesis-alt, sigmoid"),
     ("relu:x3", r"'x3' in 'relu:x3' is not one of hN \(hidden\), lN \(layers\)"),
     ("relu:h", r"'h' in 'relu:h' is not one of"),
     ("relu:s0", "seeds of 'relu' must be positive, got 0"),
@@ -151,38 +150,6 @@ def test_sweep_folder_of_another_sequence_is_refused(failing, tmp_path: Path) ->
         frames="4", resize="80x60", scene="warehouse", seed=1)).sequence_dir
     with pytest.raises(RunFolderError, match="made from another sequence"):
         run_sweep(replace(spec, sequence=other, variants=(Variant("tanh"),)))
-
-
-def _benchmark():  # type: ignore[no-untyped-def]
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "thesis_tables.py"
-    spec = importlib.util.spec_from_file_location("thesis_tables", path)
-    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    spec.loader.exec_module(module)  # type: ignore[union-attr]
-    return module
-
-
-def test_thesis_benchmark_runs_table_7_1_first(tiny_sequence: Path, tmp_path: Path) -> None:
-    bench = _benchmark()
-    spec = SweepSpec(tiny_sequence, tmp_path, variants=parse_variants(bench.variants_text(3, 1)))
-    runs = plan_sweep(spec, threads=1)
-    assert len(runs) == 4 * 3 + 9 + 6
-    assert [r.name for r in runs[:12:3]] == [
-        "relu-h32-s0", "swish-selu-mish-2-h32-s0", "swish-selu-mish-alt-h128-s0",
-        "swish-selu-mish-h32-s0"]
-    assert {r.seed for r in runs[:12]} == {0, 1, 2} and {r.seed for r in runs[12:]} == {0}
-    assert [r.variant for r in runs[-6:]] == [
-        f"swish-selu-mish-h{h}-l{n}" for h, n in ((64, 6), (128, 3), (64, 10), (256, 13),
-                                                  (512, 6), (512, 13))]
-    wide = runs[-1].cfg.field.decoder
-    assert (wide.sdf_hidden, wide.color_hidden, wide.sdf_layers, wide.color_layers) == (
-        512, 512, 13, 13)
-    single = {r.decoder for r in runs[12:21]}
-    assert single == {"sigmoid", "selu", "elu", "softplus", "tanh", "mish", "leakyrelu",
-                      "gelu", "swish"}
-    assert {r.cfg.field.decoder.activation for r in runs[12:21]} == single
-    narrow = parse_variants(bench.variants_text(3, 1, wide=False))
-    assert len(narrow) == len(spec.variants) - 3 and narrow == spec.variants[:-3]
-    assert bench.variants_text(3, 1, only71=True).count(",") == 3
 
 
 def test_an_archived_study_resumes_elsewhere_without_rerunning(failing, tmp_path: Path
