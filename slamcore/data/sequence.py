@@ -40,6 +40,9 @@ META_FILE = "sequence.json"
 TIMESTAMPS_FILE = "timestamps.txt"
 GT_FILE = "groundtruth.tum"
 MESH_FILE = "gt_mesh.ply"
+#: In a frame subset of another sequence: the ground truth of every frame of that source (the
+#: trajectory Co-SLAM's fixed culling uses, so a subset is scored as its source would be).
+WHOLE_GT_FILE = "groundtruth_whole.tum"
 
 
 def frame_file(i: int) -> str:

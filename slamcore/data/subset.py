@@ -4,16 +4,18 @@ preparing the source again.
 
 Convention: frames keep their timestamps and ground-truth poses (c2w, metres); they are
 renumbered 0.. in the new folder; `preprocessing.frames` records the selection against the
-source and `source_path` names it.
+source and `source_path` names it; `groundtruth_whole.tum` keeps the source's whole ground
+truth (for Co-SLAM's fixed culling).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import shutil
 from pathlib import Path
 
 from slamcore.data.preprocess import parse_frame_range
-from slamcore.data.sequence import Sequence, write_sequence
+from slamcore.data.sequence import GT_FILE, WHOLE_GT_FILE, Sequence, write_sequence
 from slamcore.errors import DataError
 from slamcore.formats.ply import read_ply
 
@@ -43,4 +45,8 @@ def subset_sequence(source: Path, out: Path, frames: str) -> Sequence:
         return existing
     mesh = read_ply(src.gt_mesh_path) if src.gt_mesh_path is not None else None
     write_sequence(out, meta, (src.frame(i) for i in indices), gt_mesh=mesh)
+    whole = next((p for p in (Path(source) / WHOLE_GT_FILE, Path(source) / GT_FILE)
+                  if p.is_file()), None)
+    if whole is not None:
+        shutil.copyfile(whole, out / WHOLE_GT_FILE)
     return Sequence(out)

@@ -24,7 +24,7 @@ from slamcore.config import EvalConfig, SlamConfig
 from slamcore.config.checks import check_section
 from slamcore.config.serialize import apply_overrides
 from slamcore.data.meta import read_meta
-from slamcore.data.sequence import GT_FILE, MESH_FILE, META_FILE
+from slamcore.data.sequence import GT_FILE, MESH_FILE, META_FILE, WHOLE_GT_FILE
 from slamcore.errors import ConfigError, DataError, EvaluationError, RunFolderError
 from slamcore.eval.compare import Comparison, compare
 from slamcore.eval.depth import DepthResult, depth_l1
@@ -72,7 +72,7 @@ class CullCameras:
     intrinsics: Intrinsics
     depth_maps: NDArray[np.float32] | None = None
     sequence: Path | None = None
-    gt_traj: Path | None = None
+    whole_traj: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -92,6 +92,7 @@ class SequenceInfo:
     gt_mesh: Path | None
     source: str = ""  # the sequence's source format (picks Co-SLAM's view box under "auto")
     folder: Path | None = None
+    whole_traj: Path | None = None  # the whole GT trajectory (a subset's source's, else gt_traj)
 
 
 def read_sequence_info(folder: Path) -> SequenceInfo:
@@ -100,9 +101,10 @@ def read_sequence_info(folder: Path) -> SequenceInfo:
     if not (folder / META_FILE).is_file():
         raise DataError(f"{folder} is not a prepared sequence (no {META_FILE})")
     meta = read_meta(folder / META_FILE)
-    traj, mesh = folder / GT_FILE, folder / MESH_FILE
-    return SequenceInfo(meta.intrinsics, traj if traj.is_file() else None,
-                        mesh if mesh.is_file() else None, meta.source_format, folder)
+    traj, mesh, whole = folder / GT_FILE, folder / MESH_FILE, folder / WHOLE_GT_FILE
+    traj_or_none = traj if traj.is_file() else None
+    return SequenceInfo(meta.intrinsics, traj_or_none, mesh if mesh.is_file() else None,
+                        meta.source_format, folder, whole if whole.is_file() else traj_or_none)
 
 
 __all__ = ["check_protocol", "eval_config"]
@@ -224,13 +226,13 @@ def _fixed_gt(gt: TriangleMesh, cameras: CullCameras | None, cfg: EvalConfig, ou
     bare mesh: evaluated unculled, with a note)."""
     if cameras is None:
         return None
-    if cameras.gt_traj is None or cameras.sequence is None:
+    if cameras.whole_traj is None or cameras.sequence is None:
         raise EvaluationError(
             f"Co-SLAM's protocol scores against a ground truth culled once with the whole "
             f"ground-truth trajectory: it needs the sequence's ground-truth mesh and trajectory, "
             f"and {cameras.sequence or 'the sequence'} has no {GT_FILE}")
     given = read_virtual_cameras(Path(cfg.virtual_cameras)) if cfg.virtual_cameras else None
-    return fixed_ground_truth(gt, cameras.gt_traj, cameras.intrinsics, cfg,
+    return fixed_ground_truth(gt, cameras.whole_traj, cameras.intrinsics, cfg,
                               cameras.sequence / COSLAM_FOLDER, Path(out_dir) / COSLAM_FOLDER,
                               given)
 
@@ -374,7 +376,7 @@ def run_cameras(seq: SequenceInfo, est_path: Path | None, cfg: EvalConfig
     else:
         return None
     return CullCameras(poses=poses, intrinsics=seq.intrinsics, sequence=seq.folder,
-                       gt_traj=seq.gt_traj)
+                       whole_traj=seq.whole_traj)
 
 
 @threadpool_limits.wrap(limits=1, user_api="blas")

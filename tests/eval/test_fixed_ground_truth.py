@@ -104,6 +104,19 @@ def test_two_runs_with_other_frames_score_against_the_same_ground_truth(
     assert record["virtual_cameras"] == a["virtual_cameras"] > 0
 
 
+def test_a_frame_subset_is_scored_against_its_source_s_ground_truth(rendered: Path,
+                                                                     tmp_path: Path) -> None:
+    from slamcore.data.subset import subset_sequence
+
+    sub = subset_sequence(rendered, tmp_path / "sub", "0:12:4").path  # 3 of the 12 frames
+    whole = _evaluate(rendered, slice(None), tmp_path / "whole")
+    part = _evaluate(sub, slice(None), tmp_path / "part")
+    a, b = whole["protocol"], part["protocol"]
+    assert isinstance(a, dict) and isinstance(b, dict)
+    assert _numbers(a["fixed_gt"]) == _numbers(b["fixed_gt"]) and b["trajectory_cameras"] == 12
+    assert whole["accuracy_m"] == part["accuracy_m"]
+
+
 def test_the_ground_truth_against_itself_reads_the_reported_floor(rendered: Path,
                                                                   tmp_path: Path) -> None:
     cfg = dataclasses.replace(CFG, n_views=0)
