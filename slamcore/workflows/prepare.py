@@ -44,6 +44,7 @@ from slamcore.workflows.prepare_sources import (
     render_source,
     synthetic_scenes,
     synthetic_source,
+    without_poses,
 )
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
 
@@ -263,6 +264,8 @@ def prepare(source: Path | str, out: Path | None = None, kind: str | None = None
         out = Path(out) if out else default_output(source)
         _check_output(out)
         src = dataset_source(PARSERS[found][1](root, parser_options(options)))
+    if not options.keep_poses:
+        src = without_poses(src)
     indices = pre_opts.frames.indices(len(src.has_pose))
     if not indices:
         raise DataError(f"--frames {pre_opts.frames} selects none of the "

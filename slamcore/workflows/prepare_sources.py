@@ -4,6 +4,7 @@ that choose them (`PrepareOptions`, every `slam prepare` flag)."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,6 +68,9 @@ class PrepareOptions:
     undistort: bool = True
     scene: str | None = None
     size: str | None = None  # render: WxH before --resize (default Replica's 1200x680)
+    #: False: leave the source's ground-truth poses (and mesh) out, as a user's own recording
+    #: has none: no groundtruth.tum, bounds from the first frame, the run starts at identity.
+    keep_poses: bool = True
     rgb_topic: str | None = None
     depth_topic: str | None = None
     info_topic: str | None = None
@@ -190,3 +194,11 @@ def render_source(mesh_path: Path, opts: PrepareOptions) -> Source:
                    resize=parse_size(opts.resize) if opts.resize else None)
 
 
+
+
+def without_poses(src: Source) -> Source:
+    """`src` as a recording without ground truth: no poses, no mesh, no bounds from them."""
+    load = src.load
+    return dataclasses.replace(
+        src, load=lambda i: dataclasses.replace(load(i), gt_pose=None),
+        has_pose=[False] * len(src.has_pose), mesh=None, bounds=None)
