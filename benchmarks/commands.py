@@ -1,5 +1,5 @@
 """The product's commands on the bundled sample, each timed from a fresh process (issue 17),
-and the cost per frame of every preset (the README's preset table).
+and the cost per frame of every preset (docs/results/speed.md "Presets and what they cost").
 
     python benchmarks/commands.py                  # the command table
     python benchmarks/commands.py --presets        # also the preset table (slow: the

@@ -1,7 +1,8 @@
 """The earlier, `realtime`-preset decoder comparison (superseded for the thesis' tables by
 benchmarks/thesis_tables.py at Co-SLAM's budget): `relu` (Co-SLAM) vs `swish-selu-mish` vs
-`swish-selu-mish-alt` at each variant's own width (the README's old figures ran -alt at 32
-through a default --hidden 32, since removed), three seeds each, on a synthetic
+`swish-selu-mish-alt` at each variant's own width (the old figures of docs/results/decoder-study.md
+"Earlier figures: realtime preset (not the thesis' protocol)" ran -alt at 32 through a default
+--hidden 32, since removed), three seeds each, on a synthetic
 ground-vehicle drive and on the real TUM fr1/rpy (../shared/data/tum_fr1_rpy_150), with `slam sweep`'s table per dataset.
 
 Every run is `slam run` + `slam mesh` + `slam eval` in its own folder (resumable: rerun the

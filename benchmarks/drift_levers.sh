@@ -3,7 +3,7 @@
 # Open3D's frame-to-frame odometry on the same frames, on every sequence of ../shared/data
 # (TUM fr1/xyz 37, fr1/rpy 150; Replica office0 rendered along its real camera path, 250
 # frames at 320x181) and on the noisy synthetic warehouse (100 frames), one thread a run
-# (README "Drift: the levers on the current presets"):
+# (docs/decisions/levers-on-current-presets.md "Drift: the levers on the current presets"):
 #   bash benchmarks/drift_levers.sh [WORK]   (default WORK: bench-out/drift-levers)
 # Prints levers.py's table per case into WORK/CASE.log.
 set -euo pipefail

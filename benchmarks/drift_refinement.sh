@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The refinement and front-end levers on TUM drift (README "Drift: the refinement levers"):
+# The refinement and front-end levers on TUM drift (docs/decisions/refinement-levers.md
+# "Drift: the refinement levers"):
 # `slam run SEQ --realtime --offline` on fr1/xyz (37 frames) and fr1/rpy (150 frames) from
 # ../shared/data, one thread, each lever as --set overrides on the preset, printing the ATE
 # RMSE before and after the final refinement and the frame rate.

@@ -3,8 +3,8 @@
 # pose lr 3e-3) tried on the `tum` preset (Co-SLAM's budget), which has none: `slam run SEQ
 # --preset tum` on fr1/rpy (150 frames) and fr1/xyz (37 frames) from ../shared/data, one
 # thread, printing the ATE RMSE before the refinement (= the `tum` preset as it is) and after
-# it, the wall clock and the refinement's seconds (README "Drift: the refinement on the tum
-# preset").
+# it, the wall clock and the refinement's seconds (docs/decisions/tum-preset-drift.md
+# "The tum preset with a final refinement").
 #   bash benchmarks/drift_tum_preset.sh [WORK] [LEVER...]   (default WORK: bench-out/drift-tum)
 # LEVER: extra --set overrides (default: the realtime-tum refinement).
 set -euo pipefail

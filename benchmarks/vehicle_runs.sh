@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The runs behind the README's occupancy and motion-prior tables (issue 14). Slow on a
+# The runs behind the occupancy and motion-prior tables of docs/results/vehicles.md
+# "Ground vehicles: measured (issue 14)". Slow on a
 # shared CPU: run with nice. Usage: benchmarks/vehicle_runs.sh OUT_DIR [STEP ...]
 # Steps (in this order by default): occ (GT-pose map + tracked run of sample_data), noise,
 # dropout, tum (TUM with the realtime-tum preset, same changes).

@@ -19,8 +19,8 @@ SEQUENCE = typer.Argument(None, help="Prepared sequence folder (default: bundled
 RUN_OUT = typer.Option(None, "-o", "--out", help="Run folder (default: ./slam-out/<sequence "
                        "name>/<preset>-<decoder>, e.g. slam-out/sample_data/quick-relu).")
 PRESET = typer.Option(None, "--preset", help=f"{', '.join(PRESETS)} (default: from the "
-                      "sequence's source format; the README's preset table gives each "
-                      "one's cost per frame).")
+                      "sequence's source format; each one's cost per frame: "
+                      'README.md "Presets").')
 DECODER = typer.Option(None, "--decoder", help=f"Decoder variant: {', '.join(DECODER_PRESETS)} "
                        "(default: the preset's, relu).")
 FORCE = typer.Option(False, "--force", help="Run a finished run folder again from its first "

@@ -42,8 +42,8 @@ def tum() -> SlamConfig:
     """Co-SLAM's TUM settings (DESIGN.md section 5, bracketed values), tracking from an Open3D
     hybrid-odometry initial guess (the `realtime-tum` front end) instead of constant velocity
     alone, without Co-SLAM's optim_cur, and keeping the tracking iterate of lowest loss
-    where Co-SLAM's TUM config keeps the last (measurements: README "Why the presets are set
-    so" and "Design notes")."""
+    where Co-SLAM's TUM config keeps the last (measurements: docs/design.md
+    "Why the presets are set so" and docs/design.md "Design notes")."""
     base = SlamConfig()
     return dataclasses.replace(
         base,
@@ -86,7 +86,7 @@ def synthetic() -> SlamConfig:
     """The generator's ground-vehicle worlds at the Co-SLAM budget, opt-in (the default for
     them is `quick`; benchmarks/mapping_quality.py and tracking_quality.py use this one):
     Replica settings, a 12 m far plane, and a final refinement of 3000 iterations on the
-    keyframes after the last frame (measurements: README "Why the presets are set so")."""
+    keyframes after the last frame (measurements: docs/design.md "Why the presets are set so")."""
     base = SlamConfig()
     return dataclasses.replace(
         base, preset="synthetic", render=dataclasses.replace(base.render, far=12.0),
@@ -122,9 +122,10 @@ def realtime() -> SlamConfig:
     keeps half its pixels as rays (Co-SLAM keeps 5 % of a full-size frame), 1000 refinement
     iterations fit them after the last frame, outside the live loop, with a pose step after
     each and the pose rate falling with the field's, and the trajectory is smoothed under a
-    constant-velocity motion prior after that (measurements: README "Why the presets are set
-    so", "Drift: smoothing the trajectory" and "Drift: the refinement steps the poses every
-    iteration")."""
+    constant-velocity motion prior after that (measurements: docs/design.md
+    "Why the presets are set so", docs/decisions/trajectory-smoother.md "Drift: smoothing the
+    trajectory" and docs/decisions/refinement-pose-schedule.md "Drift: the refinement steps the
+    poses every iteration")."""
     base = synthetic()
     enc = dataclasses.replace(base.field.encoding, n_levels=8, log2_table_size=14)
     return dataclasses.replace(
@@ -151,7 +152,9 @@ def realtime_tum() -> SlamConfig:
     TUM trajectories' error and widened fr1/xyz's spread), and the final refinement
     bundle-adjusts the keyframes with 3x the pose learning rate for 500 iterations (on TUM
     the same accuracy as 1000 iterations with a pose step every 5, in half the time;
-    measurements: README "Why the presets are set so" and "Drift")."""
+    measurements: docs/design.md "Why the presets are set so", docs/decisions/refinement-levers.md
+    "Drift: the refinement levers" and docs/decisions/refinement-pose-schedule.md "Drift: the
+    refinement steps the poses every iteration")."""
     base = realtime()
     return dataclasses.replace(
         base, preset="realtime-tum",
@@ -167,8 +170,8 @@ def quick() -> SlamConfig:
     every frame processed (offline, at most 320x240) and a 300-iteration final refinement
     on `realtime`'s pose schedule (`realtime`'s 1000 iterations take about as long again as
     the rest of the sample's run). The Co-SLAM budget and the long refinement are the
-    `synthetic` preset (opt-in: the benchmarks use it). Measured in the README's preset
-    table."""
+    `synthetic` preset (opt-in: the benchmarks use it). Measured in docs/results/speed.md
+    "Presets and what they cost"."""
     base = realtime()
     return dataclasses.replace(
         base, preset="quick",

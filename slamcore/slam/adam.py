@@ -2,7 +2,7 @@
 amsgrad, L2 weight decay added to the gradient), without `torch.optim`.
 
 Why not `torch.optim.Adam`: its first use imports `torch._dynamo`, nearly as long as
-importing torch itself, in every `slam run`'s start-up (README, "Design notes"), for a
+importing torch itself, in every `slam run`'s start-up (docs/design.md "Design notes"), for a
 compiler this project never calls. The updates are bit-identical to torch's on the CPU, and the
 state dict has torch's layout, so run folders written with either resume with the other
 (tests/slam/test_adam.py checks both against `torch.optim.Adam`).

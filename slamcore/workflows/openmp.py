@@ -11,7 +11,7 @@ a short spin makes the final refinement faster, because eager PyTorch starts one
 parallel operation after another and a sleeping thread must be woken for each. There a
 user may set GOMP_SPINCOUNT (libgomp counts about 100,000 spins a millisecond) or
 OMP_WAIT_POLICY, and `slam` keeps it. Measurements: benchmarks/openmp_wait.py and the
-README's "How OpenMP's idle threads wait".
+docs/decisions/openmp-wait-policy.md "How OpenMP's idle threads wait".
 """
 
 from __future__ import annotations

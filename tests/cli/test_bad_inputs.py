@@ -1,7 +1,7 @@
 """Bad input, tried as a new user would, through `slam`'s entry point in a subprocess:
 every case ends in one line naming what is wrong, exit code 1 (2 for usage), no traceback,
-and a refused run leaves no run folder. The README's table "What bad input looks like" lists
-these cases by id (test_readme_lists_every_case keeps the two in step).
+and a refused run leaves no run folder. The table of docs/errors.md "What bad input looks like"
+lists these cases by id (test_the_docs_list_every_case keeps the two in step).
 
 Each case is a fork of one process that has loaded `slam` (tests/cli/slam_forks.py), as
 many at a time as there are CPUs: most of a refused command's cost is loading torch, once
@@ -405,7 +405,7 @@ def test_an_unexpected_error_is_one_line_and_debug_shows_the_traceback(
                          "SLAM_DEBUG=1 for the traceback)"], proc.stderr
 
 
-def test_readme_lists_every_case() -> None:
-    readme = (ROOT / "README.md").read_text()
-    missing = [c.id for c in CASES if f"`{c.id}`" not in readme]
-    assert missing == [], f"add these to the README's bad-input table: {missing}"
+def test_the_docs_list_every_case() -> None:
+    table = (ROOT / "docs" / "errors.md").read_text()
+    missing = [c.id for c in CASES if f"`{c.id}`" not in table]
+    assert missing == [], f"add these to the bad-input table of docs/errors.md: {missing}"

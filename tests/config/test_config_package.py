@@ -44,20 +44,21 @@ def test_preset_values_follow_the_design() -> None:
     assert (rep.losses.rgb, rep.losses.sdf, tum.losses.rgb, tum.losses.sdf) == (5, 1000, 1, 5000)
     assert (rep.mapping.first_iterations, tum.mapping.first_iterations) == (200, 1000)
     assert tiny.tracking.n_rays < rep.tracking.n_rays
-    # README "Why the presets are set so": tum keeps Co-SLAM's rendered tracking (after the
+    # docs/design.md "Why the presets are set so": tum keeps Co-SLAM's rendered tracking (after the
     # front end's guess) and leaves optim_cur off, both measured
     assert tum.tracking.method == "render" and tum.tracking.frontend == "open3d"
     assert not tum.mapping.optimise_current
-    # README "Design notes": the lowest-loss tracking iterate, where Co-SLAM's TUM config
+    # docs/design.md "Design notes": the lowest-loss tracking iterate, where Co-SLAM's TUM config
     # takes the last one (measured worse on both TUM clips)
     assert tum.tracking.keep_best
-    # README "Drift: smoothing the trajectory": the realtime presets smooth the trajectory,
+    # docs/decisions/trajectory-smoother.md "Drift: smoothing the trajectory": the realtime presets smooth the trajectory,
     # the presets that follow Co-SLAM (which does not) leave it as estimated
     assert all(preset(n).smoothing.enabled for n in ("realtime", "realtime-tum", "quick"))
     assert not any(preset(n).smoothing.enabled
                    for n in ("tum", "replica", "scannet", "synthetic"))
-    # README "Design notes", final refinement (its iterations per preset), and "Drift: the refinement
-    # steps the poses every iteration": the realtime presets (quick among them) step the poses
+    # docs/design.md "Design notes", final refinement (its iterations per preset), and
+    # docs/decisions/refinement-pose-schedule.md "Drift: the refinement steps the poses every
+    # iteration": the realtime presets (quick among them) step the poses
     # after every refinement iteration at a falling rate, the others every pose_update_every
     refinement = {n: preset(n).mapping.final_iterations for n in PRESETS}
     assert refinement == {"replica": 0, "tum": 0, "scannet": 0, "synthetic": 3000, "tiny": 0,

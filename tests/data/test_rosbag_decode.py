@@ -1,4 +1,4 @@
-"""ROS message decoding: every colour and depth encoding the README lists, row padding,
+"""ROS message decoding: every colour and depth encoding docs/vehicles.md "ROS bags" lists, row padding,
 byte order, compressedDepth, CameraInfo (ROS 1 and ROS 2 spellings) and the pose types."""
 
 from __future__ import annotations

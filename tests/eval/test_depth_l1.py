@@ -80,8 +80,8 @@ def test_block_centre_rays_are_the_mean_of_their_pixels_rays() -> None:
 
 def test_a_pixel_stride_estimates_the_every_pixel_depth_l1() -> None:
     """The own protocol's default stride (eval.depth_stride 4) against every pixel, on a room
-    whose reconstruction is 3 % too large (errors from 0 at the centre to 8 cm): the README
-    states agreement within 0.5 % of the figure (stride 8 would miss it here)."""
+    whose reconstruction is 3 % too large (errors from 0 at the centre to 8 cm): docs/evaluation.md
+    "own, the default" states agreement within 0.5 % of the figure (stride 8 would miss it here)."""
     from tests.eval.eval_meshes import room, scaled
 
     gt = room(subdivisions=2)

@@ -48,7 +48,7 @@ def test_warehouse_grid_matches_the_true_layout() -> None:
     truth = rasterise_footprints(footprints("warehouse", 0, opts.band), grid.frame)
     acc = cell_accuracy(grid.cells, truth)
     assert acc.known_cells > 5000
-    assert acc.accuracy > 0.94, acc  # the README table has the full pipeline
+    assert acc.accuracy > 0.94, acc  # docs/results/vehicles.md "Ground vehicles: measured (issue 14)": the full pipeline
     assert acc.occupied_recall > 0.9 and acc.free_recall > 0.9
     # the floor 2 m ahead of each camera (nearer is below the view) is free
     gt = present(seq.gt_poses)

@@ -1,7 +1,7 @@
 """How OpenMP's idle threads wait: `slam` and scripts/env.sh set OMP_WAIT_POLICY=PASSIVE
 before torch loads OpenMP, and keep a user's own choice (OMP_WAIT_POLICY or GOMP_SPINCOUNT:
-on a machine that runs nothing else a short spin is faster; README, "How OpenMP's idle
-threads wait")."""
+on a machine that runs nothing else a short spin is faster; docs/decisions/openmp-wait-policy.md
+"How OpenMP's idle threads wait")."""
 
 from __future__ import annotations
 
