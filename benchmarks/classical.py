@@ -141,6 +141,50 @@ def run_classical(seq: Sequence, opts: ClassicalOptions = ClassicalOptions(),
     return ClassicalResult(traj, mesh, n, duration, t_odo, t_tsdf, failures, first)
 
 
+def run_dense_slam(seq: Sequence, opts: ClassicalOptions = ClassicalOptions(),
+                   frames: int | None = None) -> ClassicalResult:
+    """Open3D's frame-to-model dense SLAM (open3d.t.pipelines.slam, KinectFusion's loop):
+    each frame is aligned by projective point-to-plane odometry to the TSDF model ray-cast
+    at the previous pose, then fused into it. Failed alignments keep the previous pose."""
+    n = len(seq) if frames is None else min(frames, len(seq))
+    intr, device = seq.intrinsics, o3c.Device("CPU:0")
+    matrix = intrinsic_matrix(intr)
+    pose = _first_pose(seq)
+    model = o3d.t.pipelines.slam.Model(opts.voxel, 16, opts.block_count, o3c.Tensor(pose),
+                                       device)
+    frame = o3d.t.pipelines.slam.Frame(intr.height, intr.width, matrix, device)
+    raycast = o3d.t.pipelines.slam.Frame(intr.height, intr.width, matrix, device)
+    criteria = [o3d.t.pipelines.odometry.OdometryConvergenceCriteria(k)
+                for k in (opts.iterations, max(1, opts.iterations // 2),
+                          max(1, opts.iterations // 4))]
+    poses, failures, t_odo, t_tsdf = [], 0, 0.0, 0.0
+    start = time.perf_counter()
+    for i in range(n):
+        loaded = seq.frame(i)
+        image = to_rgbd(loaded.rgb, loaded.depth)
+        frame.set_data_from_image("depth", image.depth)
+        frame.set_data_from_image("color", image.color)
+        t0 = time.perf_counter()
+        if i > 0:
+            try:
+                result = model.track_frame_to_model(
+                    frame, raycast, 1.0, opts.depth_max, 0.07,
+                    o3d.t.pipelines.odometry.Method.PointToPlane, criteria)
+                pose = pose @ result.transformation.numpy()
+            except RuntimeError:
+                failures += 1
+        poses.append(pose.copy())
+        t1 = time.perf_counter()
+        model.update_frame_pose(i, o3c.Tensor(pose))
+        model.integrate(frame, 1.0, opts.tsdf_depth_max, opts.trunc_voxels)
+        model.synthesize_model_frame(raycast, 1.0, 0.1, opts.depth_max, opts.trunc_voxels,
+                                     False)
+        t_odo, t_tsdf = t_odo + t1 - t0, t_tsdf + time.perf_counter() - t1
+    duration = time.perf_counter() - start
+    traj = Trajectory(seq.timestamps[:n].astype(np.float64), np.stack(poses))
+    return ClassicalResult(traj, None, n, duration, t_odo, t_tsdf, failures, 0.0)
+
+
 def write_outputs(result: ClassicalResult, out_dir: Path) -> list[Path]:
     """OUT_DIR/poses.tum and (with TSDF) OUT_DIR/mesh.ply."""
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -39,6 +39,28 @@ def make_generator(seed: int, device: torch.device | str = "cpu") -> torch.Gener
     return gen
 
 
+@contextmanager
+def thread_limit(threads: int) -> Iterator[None]:
+    """Run the block with `threads` CPU threads for torch and for Open3D (whose oneTBB pool
+    has no OMP_NUM_THREADS: its RGB-D odometry sums in a varying order on several threads,
+    so only one thread makes a run repeat bit for bit); 0 leaves both as they are. Both are
+    restored afterwards."""
+    if threads <= 0:
+        yield
+        return
+    import open3d as o3d
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    o3d.utility.set_max_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+        o3d.utility.set_max_threads(0)
+
+
 def device_name(device: torch.device) -> str:
     """Human-readable device name for reports."""
     import platform

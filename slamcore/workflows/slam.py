@@ -27,7 +27,7 @@ from slamcore.field.field import SceneField
 from slamcore.formats.jsonfile import read_json_object
 from slamcore.formats.trajectory import read_tum
 from slamcore.slam.system import Mode, SlamSystem
-from slamcore.utils.runtime import device_name, make_generator, resolve_device
+from slamcore.utils.runtime import device_name, make_generator, resolve_device, thread_limit
 from slamcore.workflows.frame_loop import frame_loop, trajectory_ate
 from slamcore.workflows.inputs import open_inputs
 from slamcore.workflows.job import SlamJob as SlamJob
@@ -201,22 +201,19 @@ def run_job(job: SlamJob, progress: ProgressCallback = no_progress,
     """Run (or resume) a job to the end of the sequence, or for `stop_after` frames;
     `observers` (a live viewer) are told of every processed frame, inside its timing.
 
-    `system.threads` > 0 sets torch's thread count for the job (restored afterwards); with
-    one thread a resumed run is bit-identical to an uninterrupted one."""
-    threads = torch.get_num_threads()
+    `system.threads` > 0 sets torch's and Open3D's thread counts for the job (restored
+    afterwards); with one thread a resumed run is bit-identical to an uninterrupted one."""
     watch = Observers(observers)
     try:
-        return _run_job(replace(job, mode=Mode(job.mode)), progress, watch)
+        with thread_limit(job.cfg.system.threads):
+            return _run_job(replace(job, mode=Mode(job.mode)), progress, watch)
     finally:
         watch.close()
-        torch.set_num_threads(threads)
 
 
 def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> SlamSummary:
     seq = open_inputs(job.sequence, job.cfg)  # every key and the first frame, before any write
     device = resolve_device(job.cfg.system.device)
-    if job.cfg.system.threads > 0:
-        torch.set_num_threads(job.cfg.system.threads)
     torch.manual_seed(job.cfg.system.seed)
     bounds = torch.as_tensor(seq.bounds, dtype=torch.float32, device=device)
     field = SceneField(job.cfg.field, bounds, make_generator(job.cfg.system.seed)).to(device)

@@ -14,11 +14,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-
 from slamcore.checkpoint import RunFolder
 from slamcore.config import SlamConfig
 from slamcore.errors import ConfigError, RunFolderError
+from slamcore.utils.runtime import thread_limit
 from slamcore.workflows.evaluate import evaluate_run
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.slam import SlamJob, run_job
@@ -69,17 +68,14 @@ def _complete(task: RunTask) -> tuple[str, ...]:
 def execute_run(task: RunTask) -> RunOutcome:
     """Complete one run with `cfg.system.threads` torch threads (restored afterwards). Any
     exception fails this run only: it is logged and returned as a failed outcome."""
-    start, threads = time.perf_counter(), torch.get_num_threads()
-    if task.cfg.system.threads > 0:
-        torch.set_num_threads(task.cfg.system.threads)
+    start = time.perf_counter()
     try:
-        stages = _complete(task)
+        with thread_limit(task.cfg.system.threads):
+            stages = _complete(task)
     except Exception as exc:
         log.exception("sweep run %s failed", task.name)
         return RunOutcome(task.name, "failed", f"{type(exc).__name__}: {exc}",
                           time.perf_counter() - start)
-    finally:
-        torch.set_num_threads(threads)
     return RunOutcome(task.name, "done", "", time.perf_counter() - start, stages)
 
 

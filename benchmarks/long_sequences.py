@@ -1,0 +1,231 @@
+"""Accuracy and speed on long sequences, each prepared the way a user's own recording would
+be (no ground-truth poses: bounds from the first frame, the run starts at identity) and, for
+comparison, with its poses; beside Open3D's classical odometry on the same frames.
+
+    python -m benchmarks.long_sequences [--work bench-out/long] [--label NAME]
+        [--sequences 7scenes,office0,rpy,xyz] [--extra TUM_OR_7SCENES_FOLDER ...]
+        [--prepared without,with] [--set KEY=VALUE ...] [--no-peers] [--out FILE.md]
+
+Sequences (from ../shared/data, prepared once into WORK/seqs/):
+- `7scenes`: the 1000 frames of 7-Scenes (Kinect v1, handheld), at 320x240;
+- `office0`: Replica office0 rendered from its mesh along all 2000 poses at 320x181, with
+  the sensor noise model (`--noise`, seed 0);
+- `rpy`, `xyz`: the TUM fr1/rpy (150) and fr1/xyz (37) clips, at 320x240;
+- `--extra`: any TUM or 7-Scenes folder, at 320x240.
+Each run is `slam run SEQ --realtime --offline [--set ...]` in a fresh process (the preset
+the sequence's kind picks: `realtime-tum` for TUM, `realtime` otherwise), into
+WORK/runs/LABEL/SEQ-PREPARED; a finished run is not run again (its row is re-read).
+ATE is always scored against the sequence's own ground truth (its with-poses preparation):
+RMSE after one rigid alignment of the whole path, then the RMSE of the first and the last
+third of the frames under that alignment (the growth). fps end to end: frames over the wall
+time of the whole command (start-up, first frame, refinement and writes included); "after
+last frame" the final refinement's seconds (timing.json `refine_s`); peak
+memory: the process' maximum resident set size. Peers (in this process, on the with-poses
+preparation): Open3D's frame-to-frame hybrid RGB-D odometry (20/10/5 iterations), the peer
+the issue names, and Open3D's frame-to-model dense SLAM (point-to-plane, 2 cm TSDF).
+
+The table goes to stdout and to --out (default WORK/long_sequences-LABEL.md), with the
+command, machine and date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from slamcore.data.sequence import Sequence
+from slamcore.eval.trajectory import ate
+from slamcore.formats.trajectory import Trajectory, read_tum
+from slamcore.utils.atomic import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+
+
+@dataclass(frozen=True)
+class Source:
+    """How to prepare one benchmark sequence (arguments of slamcore's `prepare`)."""
+
+    name: str
+    path: Path
+    resize: str | None = None
+    trajectory: Path | None = None
+    size: str | None = None
+    noise: bool = False
+
+
+def sources(names: list[str], extra: list[Path]) -> list[Source]:
+    office0 = DATA / "replica_office0_4frames"
+    known = {
+        "7scenes": Source("7scenes", DATA / "sevenscenes_1000", resize="320x240"),
+        "office0": Source("office0", office0 / "office0_mesh.ply", size="320x181",
+                          trajectory=office0 / "office0" / "traj.txt", noise=True),
+        "rpy": Source("rpy", DATA / "tum_fr1_rpy_150", resize="320x240"),
+        "xyz": Source("xyz", DATA / "tum_fr1_xyz_37", resize="320x240"),
+    }
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SystemExit(f"unknown sequence {unknown} (valid: {', '.join(known)})")
+    out = [known[n] for n in names if known[n].path.exists()]
+    return out + [Source(Path(p).resolve().name, Path(p), resize="320x240") for p in extra]
+
+
+def prepared(src: Source, work: Path, with_poses: bool) -> Path:
+    """The sequence prepared once into WORK/seqs/NAME-(with|without)."""
+    from slamcore.workflows.prepare import PrepareOptions, prepare
+
+    out = work / "seqs" / f"{src.name}-{'with' if with_poses else 'without'}"
+    if not (out / "sequence.json").is_file():
+        prepare(src.path, out, options=PrepareOptions(
+            resize=src.resize, trajectory=src.trajectory, size=src.size, noise=src.noise,
+            keep_poses=with_poses))
+    return out
+
+
+@dataclass(frozen=True)
+class Row:
+    sequence: str
+    prepared: str
+    method: str
+    frames: int
+    ate_cm: float
+    first_third_cm: float
+    last_third_cm: float
+    fps_end_to_end: float
+    fps_loop: float
+    after_last_s: float
+    peak_mb: float
+
+
+def thirds(gt: Trajectory, est: Trajectory) -> tuple[float, float, float]:
+    """ATE RMSE, and the RMSE of the first and last third of the frames under the one
+    alignment of the whole path (cm)."""
+    result = ate(gt, est)
+    e, k = result.errors, max(1, len(result.errors) // 3)
+    rms = lambda x: float(np.sqrt(np.mean(x ** 2)) * 100)  # noqa: E731
+    return result.rmse * 100, rms(e[:k]), rms(e[-k:])
+
+
+def run_slam(seq: Path, out: Path, sets: list[str]) -> tuple[float, float]:
+    """`slam run SEQ --realtime --offline` in a fresh process: (wall s, peak RSS MB)."""
+    cmd = [sys.executable, "-c", "from cli.app import main; main()", "run", str(seq), "-o",
+           str(out), "--realtime", "--offline", "--force"]
+    for item in sets:
+        cmd += ["--set", item]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".log"), "w") as log:
+        start = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - start
+    if status != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed (see {out.with_suffix('.log')})")
+    return wall, usage.ru_maxrss / 1024
+
+
+def slam_row(name: str, prep: str, seq: Path, gt: Trajectory, out: Path, sets: list[str]
+             ) -> Row:
+    saved = out.with_suffix(".json")
+    if saved.is_file() and (out / "poses.tum").is_file():
+        return Row(**json.loads(saved.read_text()))
+    wall, peak = run_slam(seq, out, sets)
+    timing = json.loads((out / "timing.json").read_text())
+    frames = int(timing.get("frames", len(Sequence(seq))))
+    loop_s = float(timing.get("duration_s", wall))
+    total, first, last = thirds(gt, read_tum(out / "poses.tum"))
+    row = Row(name, prep, "slam --realtime", frames, total, first, last, frames / wall,
+              frames / loop_s if loop_s > 0 else float("nan"),
+              float(timing.get("refine_s", 0.0)), peak)
+    atomic_write_text(saved, json.dumps(asdict(row), indent=2) + "\n")
+    return row
+
+
+def peer_rows(name: str, seq: Path, gt: Trajectory) -> list[Row]:
+    from benchmarks.classical import ClassicalOptions, run_classical, run_dense_slam
+
+    sequence = Sequence(seq)
+    rows = []
+    for label, result in (
+            ("Open3D frame-to-frame (hybrid)", run_classical(sequence, ClassicalOptions(
+                method="hybrid", iterations=20, tsdf=False))),
+            ("Open3D frame-to-model (TSDF)", run_dense_slam(sequence, ClassicalOptions(
+                iterations=6)))):
+        total, first, last = thirds(gt, result.trajectory)
+        rows.append(Row(name, "with", label, result.frames, total, first, last, result.fps,
+                        result.fps, 0.0, float("nan")))
+    return rows
+
+
+def table(rows: list[Row]) -> str:
+    head = ("| sequence | prepared | method | frames | ATE RMSE cm | first third | last third "
+            "| fps end to end | fps loop | after last frame s | peak MB |\n|---|---|---|"
+            + "---:|" * 8 + "\n")
+    body = "".join(
+        f"| {r.sequence} | {r.prepared} poses | {r.method} | {r.frames} | {r.ate_cm:.2f} | "
+        f"{r.first_third_cm:.2f} | {r.last_third_cm:.2f} | {r.fps_end_to_end:.1f} | "
+        f"{r.fps_loop:.1f} | {r.after_last_s:.1f} | "
+        f"{'-' if np.isnan(r.peak_mb) else f'{r.peak_mb:.0f}'} |\n" for r in rows)
+    return head + body
+
+
+def _args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                epilog=__doc__.split("\n\n", 1)[1],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--work", type=Path, default=ROOT / "bench-out" / "long")
+    p.add_argument("--label", default="preset", help="names this variant's run folders")
+    p.add_argument("--sequences", default="7scenes,office0,rpy,xyz")
+    p.add_argument("--extra", type=Path, action="append", default=[])
+    p.add_argument("--prepared", default="without,with")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--no-peers", action="store_true")
+    p.add_argument("--out", type=Path, default=None)
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _args(argv)
+    command = "python -m benchmarks.long_sequences " + " ".join(
+        argv if argv is not None else sys.argv[1:])
+    rows: list[Row] = []
+    for src in sources([s for s in args.sequences.split(",") if s], args.extra):
+        with_seq = prepared(src, args.work, True)
+        gt = Sequence(with_seq).gt_trajectory()
+        if gt is None:
+            raise SystemExit(f"{src.path} has no ground truth to score against")
+        for prep in [p for p in args.prepared.split(",") if p]:
+            seq = with_seq if prep == "with" else prepared(src, args.work, False)
+            out = args.work / "runs" / args.label / f"{src.name}-{prep}"
+            rows.append(slam_row(src.name, prep, seq, gt, out, args.sets))
+            print(table(rows[-1:]).splitlines()[-1], flush=True)
+        if not args.no_peers:
+            rows += peer_rows(src.name, with_seq, gt)
+    text = (f"`{command}` (label `{args.label}`; `--set` {' '.join(args.sets) or 'none'})\n\n"
+            f"Machine: {platform.node()}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}; "
+            f"{time.strftime('%Y-%m-%d %H:%M')}; commit {_commit()}.\n\n" + table(rows))
+    out = args.out or args.work / f"long_sequences-{args.label}.md"
+    atomic_write_text(out, text)
+    print(text)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
