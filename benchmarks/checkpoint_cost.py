@@ -1,5 +1,5 @@
 """What the frame loop's checkpoints cost the frames: the main thread's time in each
-checkpoint (`save_checkpoint` as slamcore.workflows.slam calls it, timed from outside) with
+checkpoint (`save_checkpoint` as slamcore.workflows.run.slam calls it, timed from outside) with
 `system.background_writes` off and on, alternated in pairs, and how many frames a live run
 (frames arriving at their timestamps) processes with each.
 
@@ -22,10 +22,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import slamcore.workflows.slam as slam_workflow
+import slamcore.workflows.run.slam as slam_workflow
 from slamcore.config import build_config
-from slamcore.workflows.prepare import prepare
-from slamcore.workflows.slam import SlamJob, SlamSummary, run_job
+from slamcore.workflows.prepare.prepare import prepare
+from slamcore.workflows.run.slam import SlamJob, SlamSummary, run_job
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

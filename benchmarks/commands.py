@@ -142,7 +142,7 @@ def preset_cost(name: str, seq: Path, run: Path) -> PresetCost:
     """One preset on `seq`: first frame, mean later frame, mean refinement iteration."""
     from slamcore.config import build_config
     from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
-    from slamcore.workflows.slam import SlamJob, run_job
+    from slamcore.workflows.run.slam import SlamJob, run_job
 
     cfg = build_config(name, overrides=["system.device=cpu", "realtime.offline=true"])
     frame_times: list[float] = []
@@ -171,7 +171,7 @@ def preset_cost(name: str, seq: Path, run: Path) -> PresetCost:
 
 def presets(work: Path, names: list[str]) -> list[PresetCost]:
     from slamcore.config import PRESETS
-    from slamcore.workflows.prepare import PrepareOptions, prepare
+    from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
     seq = work / "warehouse-10"
     prepare("synthetic", seq, options=PrepareOptions(frames="10", resize="320x240",

@@ -40,9 +40,9 @@ from pathlib import Path
 from slamcore.errors import SlamError
 from slamcore.utils.atomic import atomic_write_text
 from slamcore.utils.runtime import available_cores
-from slamcore.workflows.prepare import PrepareOptions, prepare
-from slamcore.workflows.sweep import SweepResult, run_sweep
-from slamcore.workflows.sweep_plan import SweepSpec, parse_ints, parse_names
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
+from slamcore.workflows.sweep.plan import SweepSpec, parse_ints, parse_names
+from slamcore.workflows.sweep.sweep import SweepResult, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TUM = ROOT / ".." / "shared" / "data" / "tum_fr1_rpy_150"

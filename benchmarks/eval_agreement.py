@@ -42,7 +42,7 @@ from slamcore.mesh.cull import (
     subsample_cameras,
     visible_vertices,
 )
-from slamcore.workflows.evaluate import (
+from slamcore.workflows.evaluate.evaluate import (
     _sequence_of,
     read_sequence_info,
     run_cameras,

@@ -29,7 +29,7 @@ from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import read_tum
 from slamcore.slam.smoothing import smooth_trajectory
-from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
+from slamcore.workflows.run.inputs import dataset_preset, suggest_realtime_preset
 
 sys.path.insert(0, str(Path(__file__).parent))
 from tracking_quality import CASES, load_speed

@@ -25,10 +25,10 @@ import torch
 from slamcore.checkpoint import RunFolder
 from slamcore.config import EvalConfig, build_config
 from slamcore.render.renderer import render_image
-from slamcore.workflows.evaluate import evaluate_run
+from slamcore.workflows.evaluate.evaluate import evaluate_run
 from slamcore.workflows.mesh import load_field, mesh_run
-from slamcore.workflows.prepare import PrepareOptions, prepare
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
+from slamcore.workflows.run.slam import SlamJob, run_job
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 

@@ -32,7 +32,7 @@ from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import read_tum
 from slamcore.workflows.openmp import WAIT_VARIABLES
-from slamcore.workflows.prepare import prepare
+from slamcore.workflows.prepare.prepare import prepare
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SLAM = Path(sys.executable).parent / "slam"

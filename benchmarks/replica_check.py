@@ -23,7 +23,7 @@ import numpy as np
 
 from slamcore.data.parsers import PARSERS, ParserOptions
 from slamcore.data.sequence import Sequence
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "replica_office0_4frames"
 

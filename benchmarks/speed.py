@@ -20,7 +20,7 @@ the ratios (b)/(c) and (b)/(a) of fps, and the device.
 The Co-SLAM budget is slow on a CPU (about 1 s per frame plus 1000 first-frame iterations
 for TUM on 2 cores), so `--frames` cuts the sequence for all three methods; the default (40)
 keeps the whole benchmark within about 10-15 minutes on 2 idle cores. Sequences are prepared
-into OUT (default: a temporary folder) with slamcore.workflows.prepare.
+into OUT (default: a temporary folder) with slamcore.workflows.prepare.prepare.
 """
 
 from __future__ import annotations
@@ -43,15 +43,15 @@ from slamcore.config.sections import CullMode
 from slamcore.data.sequence import Sequence
 from slamcore.eval.report import Headline
 from slamcore.utils.runtime import device_name
-from slamcore.workflows.evaluate import (
+from slamcore.workflows.evaluate.evaluate import (
     evaluate_files,
     read_sequence_info,
     run_cameras,
 )
-from slamcore.workflows.inputs import dataset_preset, suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
-from slamcore.workflows.prepare import PrepareOptions, prepare
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
+from slamcore.workflows.run.inputs import dataset_preset, suggest_realtime_preset
+from slamcore.workflows.run.slam import SlamJob, run_job
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 REALTIME = ["realtime.enabled=true", "realtime.offline=true"]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from slamcore.workflows.sweep_archive import archive_sweep, restore_sweep
+from slamcore.workflows.sweep.archive import archive_sweep, restore_sweep
 
 
 def main() -> None:

@@ -80,8 +80,8 @@ def prepare(args: argparse.Namespace) -> Path:
     """The study's sequence: --sequence, or office0 rendered once into WORK."""
     if args.sequence is not None:
         return Path(args.sequence)
-    from slamcore.workflows.prepare import prepare as prepare_sequence
-    from slamcore.workflows.prepare_sources import PrepareOptions
+    from slamcore.workflows.prepare.prepare import prepare as prepare_sequence
+    from slamcore.workflows.prepare.sources import PrepareOptions
 
     out = args.work / f"office0-{args.size}"
     if not (out / "sequence.json").is_file():
@@ -108,7 +108,7 @@ def plan(args: argparse.Namespace) -> list[Run]:
 
 def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> None:
     from slamcore.workflows.mesh import mesh_run
-    from slamcore.workflows.slam import SlamJob, run_job
+    from slamcore.workflows.run.slam import SlamJob, run_job
 
     if not (run.path / "mesh.ply").is_file():
         cfg = build_config("replica", decoder=run.variant, overrides=[
@@ -124,7 +124,7 @@ def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> None:
 
 
 def evaluate(run: Run, args: argparse.Namespace) -> None:
-    from slamcore.workflows.evaluate import eval_config, evaluate_run
+    from slamcore.workflows.evaluate.evaluate import eval_config, evaluate_run
 
     if not (run.path / "mesh.ply").is_file():
         return
@@ -218,7 +218,7 @@ def measure(args: argparse.Namespace, sequence: Path) -> int:
     """Time --measure frames of one relu run; print the per-frame cost and the study's."""
     from slamcore.data.sequence import Sequence
     from slamcore.workflows.progress import ProgressEvent
-    from slamcore.workflows.slam import SlamJob, run_job
+    from slamcore.workflows.run.slam import SlamJob, run_job
 
     cfg = build_config("replica", decoder="relu", overrides=[
         f"system.threads={args.threads}", f"system.device={args.device}"])

@@ -29,7 +29,7 @@ from pathlib import Path
 from types import ModuleType
 
 from slamcore.config import build_config
-from slamcore.workflows.inputs import suggest_realtime_preset
+from slamcore.workflows.run.inputs import suggest_realtime_preset
 
 CASES = {  # name: (source, preset, target ATE m, default frames)
     "synthetic": ("synthetic", "synthetic", 0.010, 100),

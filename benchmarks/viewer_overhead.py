@@ -18,10 +18,10 @@ from pathlib import Path
 
 from slamcore.config import build_config
 from slamcore.data.sequence import Sequence
-from slamcore.workflows.inputs import default_sequence, suggest_realtime_preset
-from slamcore.workflows.observers import FrameEvent
-from slamcore.workflows.slam import SlamJob, run_job
-from slamcore.workflows.viewer import RerunViewer, make_viewer
+from slamcore.workflows.run.inputs import default_sequence, suggest_realtime_preset
+from slamcore.workflows.run.observers import FrameEvent
+from slamcore.workflows.run.slam import SlamJob, run_job
+from slamcore.workflows.run.viewer import RerunViewer, make_viewer
 
 
 def _once(seq: Path, out: Path, viewer: bool) -> float:

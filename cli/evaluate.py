@@ -16,7 +16,7 @@ from slamcore.config import EvalConfig
 from slamcore.errors import EvaluationError
 
 if TYPE_CHECKING:  # the workflows import torch and Open3D: only inside the command
-    from slamcore.workflows.evaluate import EvalReport
+    from slamcore.workflows.evaluate.evaluate import EvalReport
     from slamcore.workflows.progress import ProgressCallback
 
 DEFAULT_OUT = Path("slam-out")
@@ -28,7 +28,7 @@ def _config(cull: str | None, points: int | None, views: int | None,
             sets: list[str] | None = None, virtual_cameras: Path | None = None,
             view_frames: int | None = None, view_stride: int | None = None) -> EvalConfig:
     """EvalConfig defaults, then `--set eval.KEY=VALUE`, then the explicit flags."""
-    from slamcore.workflows.evaluate import check_protocol, eval_config
+    from slamcore.workflows.evaluate.evaluate import check_protocol, eval_config
 
     cfg = eval_config(sets or [])
     changes = {"cull": cull, "samples": points, "n_views": views, "seed": seed,
@@ -43,7 +43,7 @@ def _config(cull: str | None, points: int | None, views: int | None,
 def _files(target: Path | None, gt: Path | None, traj: Path | None,
            gt_traj: Path | None, output: Path | None, sequence: Path | None,
            cfg: EvalConfig, progress: ProgressCallback) -> EvalReport:
-    from slamcore.workflows.evaluate import evaluate_files, read_sequence_info, run_cameras
+    from slamcore.workflows.evaluate.evaluate import evaluate_files, read_sequence_info, run_cameras
 
     if target is not None and target.suffix.lower() != ".ply":
         raise EvaluationError(f"{target} is neither a run folder nor a .ply mesh")
@@ -98,7 +98,7 @@ def register(app: typer.Typer) -> None:
         view_stride: int | None = typer.Option(
             None, "--view-stride", help="Pixel stride of the rendered views (default 4)."),
     ) -> None:
-        from slamcore.workflows.evaluate import compare_runs, evaluate_run
+        from slamcore.workflows.evaluate.evaluate import compare_runs, evaluate_run
 
         cfg = _config(cull, points, views, seed, icp, protocol, sets, virtual_cameras,
                       view_frames, view_stride)

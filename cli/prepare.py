@@ -22,9 +22,9 @@ from slamcore.errors import ConfigError
 from slamcore.workflows.progress import ProgressEvent
 
 if TYPE_CHECKING:  # the workflow imports torch: only inside the command (fast --help)
-    from slamcore.workflows.prepare import PrepareResult
+    from slamcore.workflows.prepare.prepare import PrepareResult
 
-#: `slamcore.workflows.prepare.KINDS`, spelled out so that `--help` need not import the
+#: `slamcore.workflows.prepare.prepare.KINDS`, spelled out so that `--help` need not import the
 #: parsers (tests/cli/test_help.py checks the two agree).
 KIND_NAMES = ("tum", "replica", "scannet", "sevenscenes", "folder", "synthetic", "render",
               "rosbag")
@@ -44,12 +44,12 @@ class TumCamera(str, enum.Enum):
 
 
 def _checked(parse_name: str, *args: str) -> Callable[[str | None], str | None]:
-    """A Typer callback: a malformed value (for `slamcore.workflows.prepare.<parse_name>`,
-    called as (value, *args)) is a usage error (exit 2)."""
+    """A Typer callback: a malformed value (for `slamcore.workflows.prepare.prepare.
+    <parse_name>`, called as (value, *args)) is a usage error (exit 2)."""
 
     def callback(value: str | None) -> str | None:
         if value is not None:
-            from slamcore.workflows import prepare as workflow
+            from slamcore.workflows.prepare import prepare as workflow
 
             parse = getattr(workflow, parse_name)
             try:
@@ -104,7 +104,7 @@ SOURCE is a TUM, Replica (NICE-SLAM layout), ScanNet (SensReader export), 7-Scen
 
 
 def _list_topics(source: str) -> None:
-    from slamcore.workflows.prepare import bag_topics
+    from slamcore.workflows.prepare.prepare import bag_topics
 
     for t in bag_topics(Path(source)):
         out.print(literal(f"{t.name}  {t.msgtype}  {t.count}"), highlight=False, soft_wrap=True)
@@ -164,7 +164,7 @@ def register(app: typer.Typer) -> None:
         list_topics: bool = typer.Option(False, "--list",
                                          help="ROS bag: print its topics, types and counts."),
     ) -> None:
-        from slamcore.workflows.prepare import PrepareOptions, prepare
+        from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
         if list_topics:
             _list_topics(source)

@@ -13,7 +13,7 @@ from cli.progress import Display, StopRequest, progress_bar, stop_on_interrupt
 from slamcore.config import DECODER_PRESETS, PRESETS, MeshConfig, SlamConfig, build_config
 
 if TYPE_CHECKING:  # the workflows import torch: only inside the commands (fast --help)
-    from slamcore.workflows.slam import SlamJob, SlamSummary
+    from slamcore.workflows.run.slam import SlamJob, SlamSummary
 
 SEQUENCE = typer.Argument(None, help="Prepared sequence folder (default: bundled sample_data/).")
 RUN_OUT = typer.Option(None, "-o", "--out", help="Run folder (default: ./slam-out/<sequence "
@@ -41,7 +41,7 @@ def _config(sequence: Path, preset: str | None, decoder: str | None, hidden: int
             layers: int | None, color_hidden: int | None, color_layers: int | None,
             device: str, seed: int | None, sets: list[str] | None,
             config: Path | None) -> SlamConfig:
-    from slamcore.workflows.inputs import suggest_preset
+    from slamcore.workflows.run.inputs import suggest_preset
 
     overrides = [f"system.device={device}"]
     if seed is not None:
@@ -55,11 +55,11 @@ def _drive(job: SlamJob, label: str, viewer: str | None = None) -> None:
     """Run the job with its progress display and report it; exit code 130 after a Ctrl-C
     (the first one stops at the next frame and saves; a second one quits at once).
     `viewer`: `--viewer` (rerun is imported only when asked for)."""
-    from slamcore.workflows.slam import run_job
+    from slamcore.workflows.run.slam import run_job
 
     observers = []
     if viewer is not None:
-        from slamcore.workflows.viewer import make_viewer
+        from slamcore.workflows.run.viewer import make_viewer
 
         observers.append(make_viewer(viewer))
     with progress_bar() as bar:
@@ -175,12 +175,12 @@ def register(app: typer.Typer) -> None:
                                            "rerun-sdk extra).")) -> None:
         """Track and map a prepared sequence (resumes an unfinished run folder; Ctrl-C
         stops after the current frame and saves)."""
-        from slamcore.workflows.inputs import (
+        from slamcore.workflows.run.inputs import (
             default_sequence,
             open_inputs,
             suggest_realtime_preset,
         )
-        from slamcore.workflows.runs import default_run_dir
+        from slamcore.workflows.run.runs import default_run_dir
 
         seq = sequence or default_sequence()
         if offline and not realtime:
@@ -190,7 +190,7 @@ def register(app: typer.Typer) -> None:
                       decoder, hidden, layers, color_hidden, color_layers, device, seed,
                       (live if realtime else []) + list(sets or []), config)
         open_inputs(seq, cfg)  # bad input is answered before torch loads
-        from slamcore.workflows.slam import SlamJob
+        from slamcore.workflows.run.slam import SlamJob
 
         job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "slam", force=force,
                       allow_changes=allow_changes)
@@ -206,14 +206,14 @@ def register(app: typer.Typer) -> None:
                 sets: list[str] = SETS, config: Path = CONFIG, force: bool = FORCE,
                 allow_changes: bool = ALLOW_CHANGES) -> None:
         """Fit the field with known poses (ground truth, or an earlier run's estimate)."""
-        from slamcore.workflows.inputs import default_sequence, open_inputs
-        from slamcore.workflows.runs import default_run_dir
+        from slamcore.workflows.run.inputs import default_sequence, open_inputs
+        from slamcore.workflows.run.runs import default_run_dir
 
         seq = sequence or default_sequence()
         cfg = _config(seq, preset, decoder, hidden, layers, color_hidden, color_layers,
                       device, seed, sets, config)
         open_inputs(seq, cfg)  # bad input is answered before torch loads
-        from slamcore.workflows.slam import SlamJob
+        from slamcore.workflows.run.slam import SlamJob
 
         job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "map", poses=poses,
                       force=force, allow_changes=allow_changes)
@@ -228,8 +228,8 @@ def register(app: typer.Typer) -> None:
                   device: str = DEVICE, sets: list[str] = SETS) -> None:
         """Track a sequence against the field already in RUN (made by `slam map`); writes
         RUN/track/ (poses.tum, timing.json, config.json) and leaves the map unchanged."""
-        from slamcore.workflows.inputs import default_sequence
-        from slamcore.workflows.slam import SlamJob, find_run_dir, run_config
+        from slamcore.workflows.run.inputs import default_sequence
+        from slamcore.workflows.run.slam import SlamJob, find_run_dir, run_config
 
         seq = sequence or default_sequence()
         run = out_dir or find_run_dir(seq)
@@ -271,7 +271,7 @@ def register(app: typer.Typer) -> None:
         """The main job on the bundled sample data: run, mesh and evaluate, then print the
         headline figures."""
         from slamcore.workflows.demo import demo
-        from slamcore.workflows.inputs import default_sequence
+        from slamcore.workflows.run.inputs import default_sequence
 
         seq = default_sequence()
         # offline: every frame, so the demo's figures do not depend on the machine's load

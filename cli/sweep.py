@@ -16,7 +16,7 @@ from cli.progress import progress_bar
 from cli.stages import DEVICE, PRESET, SEQUENCE, SETS
 from slamcore.config import DECODER_PRESETS
 from slamcore.workflows.progress import ProgressEvent
-from slamcore.workflows.sweep_plan import (
+from slamcore.workflows.sweep.plan import (
     SweepSpec,
     check_spec,
     parse_ints,
@@ -25,16 +25,16 @@ from slamcore.workflows.sweep_plan import (
 )
 
 if TYPE_CHECKING:  # the workflows import torch: only inside the command (fast --help)
-    from slamcore.workflows.sweep import SweepResult
-    from slamcore.workflows.sweep_report import VariantRow
+    from slamcore.workflows.sweep.report import VariantRow
+    from slamcore.workflows.sweep.sweep import SweepResult
 
 
 def _spec(sequence: Path, out_dir: Path | None, grid: tuple[str | None, str | None, str | None],
           colour: tuple[int | None, int | None], variants: str | None, seeds: int,
           preset: str | None, workers: int, backend: str, ray_address: str | None, device: str,
           sets: list[str], eval_points: int | None, eval_views: int | None) -> SweepSpec:
-    from slamcore.workflows.inputs import suggest_preset
-    from slamcore.workflows.slam import default_run_dir
+    from slamcore.workflows.run.inputs import suggest_preset
+    from slamcore.workflows.run.slam import default_run_dir
 
     decoders, hidden, layers = grid
     if (decoders is None) == (variants is None):
@@ -56,7 +56,7 @@ def _spec(sequence: Path, out_dir: Path | None, grid: tuple[str | None, str | No
 
 
 def _drive(spec: SweepSpec) -> SweepResult:
-    from slamcore.workflows.sweep import run_sweep
+    from slamcore.workflows.sweep.sweep import run_sweep
 
     with progress_bar() as bar:
         task = bar.add_task("sweep", total=None, info="")
@@ -75,7 +75,7 @@ SHORT = {"accuracy_m": "Acc\ncm", "completion_m": "Comp\ncm", "completion_ratio"
 def _table(rows: list[VariantRow]) -> Table:
     """The report's rows: mean, ± std over seeds and (% vs relu) stacked in each cell; the
     best mean in bold green."""
-    from slamcore.workflows.sweep_report import (
+    from slamcore.workflows.sweep.report import (
         IMPROVEMENT_NOTE,
         REPORT_COLUMNS,
         best_indices,
@@ -168,8 +168,8 @@ def register(app: typer.Typer) -> None:
         """Decoder ablation: run, mesh and evaluate every decoder x hidden x layers x seed
         (or each --variants item; resumable), then write the table (report.md, report.csv)
         and charts."""
-        from slamcore.workflows.inputs import default_sequence
-        from slamcore.workflows.sweep import report_sweep
+        from slamcore.workflows.run.inputs import default_sequence
+        from slamcore.workflows.sweep.sweep import report_sweep
 
         seq = sequence or default_sequence()
         spec = _spec(seq, out_dir, (decoders, hidden, layers), (color_hidden, color_layers),

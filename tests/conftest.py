@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 

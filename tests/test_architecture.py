@@ -135,9 +135,9 @@ def test_rule_checker_catches_a_wrong_arrow() -> None:
     "from ..workflows import slam\n",
     "from .. import workflows\n",
     "from slamcore import workflows\n",
-    "import importlib\nm = importlib.import_module('slamcore.workflows.slam')\n",
+    "import importlib\nm = importlib.import_module('slamcore.workflows.run.slam')\n",
     "from importlib import import_module\nm = import_module('slamcore.workflows')\n",
-    "m = __import__('slamcore.workflows.slam')\n",
+    "m = __import__('slamcore.workflows.run.slam')\n",
 ])
 def test_a_probe_in_geometry_importing_workflows_fails_the_rules(source: str) -> None:
     probe = ROOT / "slamcore" / "geometry" / "probe.py"  # never written: parsed from `source`

@@ -6,10 +6,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from slamcore.config import SlamConfig
-from slamcore.workflows.evaluate import EvalReport, evaluate_run
+from slamcore.workflows.evaluate.evaluate import EvalReport, evaluate_run
 from slamcore.workflows.mesh import MeshResult, mesh_run
 from slamcore.workflows.progress import ProgressCallback, no_progress
-from slamcore.workflows.slam import SlamJob, SlamSummary, run_job
+from slamcore.workflows.run.slam import SlamJob, SlamSummary, run_job
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,8 @@ _SERVER = r"""
 import json, os, sys
 sys.argv = ["slam"]
 import cli.app
-import slamcore.workflows.evaluate, slamcore.workflows.mesh, slamcore.workflows.prepare
-import slamcore.workflows.slam
+import slamcore.workflows.evaluate.evaluate, slamcore.workflows.mesh, slamcore.workflows.prepare.prepare
+import slamcore.workflows.run.slam
 
 def child(req):
     os.chdir(req["cwd"])

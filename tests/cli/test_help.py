@@ -88,6 +88,6 @@ def test_track_help_names_the_run_folder_option() -> None:
 
 
 def test_kind_names_match_the_workflow() -> None:
-    from slamcore.workflows.prepare import KINDS
+    from slamcore.workflows.prepare.prepare import KINDS
 
     assert tuple(KIND_NAMES) == tuple(KINDS)

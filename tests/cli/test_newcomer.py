@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from slamcore.config import build_config
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.run.slam import SlamJob, run_job
 from tests.cli.slam_subprocess import slam, start
 
 

@@ -55,7 +55,7 @@ def test_ctrl_c_during_the_refinement_says_what_its_checkpoint_holds(
         monkeypatch: pytest.MonkeyPatch, tmp_path: Path, notices: io.StringIO) -> None:
     from cli import stages
     from slamcore.config import build_config
-    from slamcore.workflows.slam import SlamJob
+    from slamcore.workflows.run.slam import SlamJob
 
     sink, lines = notices, io.StringIO()
     monkeypatch.setattr(stages, "console", Console(file=sink, force_terminal=False, width=300))

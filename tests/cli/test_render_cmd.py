@@ -12,7 +12,7 @@ from slamcore.data.sequence import Sequence
 from slamcore.formats.images import read_depth, read_rgb
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.formats.video import read_mp4
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.run.slam import SlamJob, run_job
 from tests.cli.slam_subprocess import slam
 
 

@@ -57,7 +57,7 @@ def test_no_viewer_imports_no_rerun(tiny_sequence: Path, tmp_path: Path) -> None
         "import sys\n"
         "from pathlib import Path\n"
         "from slamcore.config import build_config\n"
-        "from slamcore.workflows.slam import SlamJob, run_job\n"
+        "from slamcore.workflows.run.slam import SlamJob, run_job\n"
         "import cli.app\n"
         f"run_job(SlamJob(Path({str(tiny_sequence)!r}), Path({str(tmp_path / 'r')!r}), "
         "build_config('tiny'), 'slam', stop_after=2))\n"

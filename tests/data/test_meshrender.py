@@ -26,7 +26,7 @@ from slamcore.formats.ply import read_ply, write_ply
 from slamcore.formats.trajectory import Trajectory, write_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from tests.conftest import shared_data
 from tests.present import present
 

@@ -20,7 +20,7 @@ from slamcore.errors import DataError, FormatError, SlamError
 from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.quaternion import pose_from_tq
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from tests.present import present
 
 FOLDER_CAM = PrepareOptions(fx=20.0, fy=20.0, cx=7.5, cy=5.5)

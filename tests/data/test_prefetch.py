@@ -49,7 +49,7 @@ def test_the_wait_for_a_frame_counts_in_the_frame_rate(tiny_sequence: Path, tmp_
     import time
 
     from slamcore.config import build_config
-    from slamcore.workflows.slam import SlamJob, run_job
+    from slamcore.workflows.run.slam import SlamJob, run_job
 
     slow = 0.3
     read = Sequence.frame

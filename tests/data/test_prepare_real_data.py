@@ -18,7 +18,7 @@ from slamcore.formats.ply import read_ply
 from slamcore.formats.trajectory import read_matrix_rows, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.rays import backproject
-from slamcore.workflows.prepare import prepare
+from slamcore.workflows.prepare.prepare import prepare
 from tests.present import present
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"

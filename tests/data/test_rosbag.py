@@ -13,7 +13,7 @@ import tests.data.bag_builders as bb
 from slamcore.data.sequence import Sequence
 from slamcore.errors import DataError
 from slamcore.formats.images import read_depth_units
-from slamcore.workflows.prepare import PrepareOptions, bag_topics, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, bag_topics, prepare
 from tests.cli.slam_subprocess import BARE_ENV, slam
 from tests.present import present
 

@@ -17,8 +17,8 @@ from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import keep_faces
 from slamcore.mesh.cull_coslam import coslam_cull
 from slamcore.utils.runtime import Timer
-from slamcore.workflows.coslam_gt import FixedGroundTruth, cull_ground_truth
-from slamcore.workflows.evaluate_coslam import coslam_mesh_eval
+from slamcore.workflows.evaluate.coslam import coslam_mesh_eval
+from slamcore.workflows.evaluate.coslam_gt import FixedGroundTruth, cull_ground_truth
 from tests.eval.eval_meshes import grid_plane, moved, room
 
 CFG = EvalConfig(protocol="coslam", samples=20_000, n_views=12, view_size=120,
@@ -71,7 +71,7 @@ def test_a_moved_mesh_reads_one_cm_without_icp_and_zero_with_it(tmp_path: Path) 
     rec = moved(gt, (0.0, 0.0, 0.01))
     cfg = dataclasses.replace(CFG, n_views=0, samples=200_000)
     own = dataclasses.replace(cfg, protocol="own", cull="none", icp=False)
-    from slamcore.workflows.evaluate import _own_mesh_eval
+    from slamcore.workflows.evaluate.evaluate import _own_mesh_eval
 
     no_icp = _own_mesh_eval(rec, gt, own, None, ("rec", "gt"), Timer())[0]
     assert no_icp.accuracy_m == pytest.approx(0.01, rel=0.02)  # + ~1 mm sample spacing
@@ -92,7 +92,7 @@ def _without_share(mesh: TriangleMesh, share: float) -> TriangleMesh:
 
 
 def test_deleting_surface_raises_coslam_depth_l1_but_not_the_own_one(tmp_path: Path) -> None:
-    from slamcore.workflows.evaluate import _own_mesh_eval
+    from slamcore.workflows.evaluate.evaluate import _own_mesh_eval
 
     gt = room(subdivisions=4)
     values, own_values = [], []
@@ -177,7 +177,7 @@ def test_sees_any_matches_a_per_point_projection() -> None:
 def test_view_box_choice_and_giving_up_on_views_that_always_see_unseen_points(
         caplog: pytest.LogCaptureFixture) -> None:
     from slamcore.eval.coslam_depth import sample_views
-    from slamcore.workflows.evaluate_coslam import box_kind
+    from slamcore.workflows.evaluate.coslam import box_kind
 
     auto = dataclasses.replace(CFG, view_box="auto")
     assert box_kind(auto, []) == "replica"  # Co-SLAM's --dataset_type default

@@ -15,7 +15,7 @@ from slamcore.eval.depth import look_at
 from slamcore.formats.ply import read_ply, write_ply
 from slamcore.formats.trajectory import Trajectory, write_tum
 from slamcore.geometry.intrinsics import Intrinsics
-from slamcore.workflows.evaluate import compare_runs, evaluate_files, evaluate_run
+from slamcore.workflows.evaluate.evaluate import compare_runs, evaluate_files, evaluate_run
 from tests.eval.eval_meshes import moved, room, scaled
 
 CFG = EvalConfig(samples=20_000, n_views=6, view_size=40, view_focal=25.0, cull_max_cameras=8)

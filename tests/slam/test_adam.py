@@ -72,7 +72,7 @@ def test_an_unknown_group_setting_is_refused() -> None:
 
 def test_a_slam_job_never_imports_torch_dynamo(tiny_sequence: Path, tmp_path: Path) -> None:
     code = ("import sys; from pathlib import Path; from slamcore.config import build_config; "
-            "from slamcore.workflows.slam import SlamJob, run_job; "
+            "from slamcore.workflows.run.slam import SlamJob, run_job; "
             f"run_job(SlamJob(Path({str(tiny_sequence)!r}), Path({str(tmp_path / 'run')!r}), "
             "build_config('tiny', overrides=['mapping.final_iterations=2']), 'slam', "
             "stop_after=3)); print('torch._dynamo' in sys.modules)")

@@ -25,7 +25,7 @@ from slamcore.slam.frontend import (
     rgbd_odometry,
     to_rgbd,
 )
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
 #: 160x120 is the smallest size at which three pyramid levels still converge well here.
 SETTINGS = OdometrySettings(iterations=30)

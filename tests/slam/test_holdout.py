@@ -13,7 +13,7 @@ from slamcore.formats.trajectory import read_tum
 from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.mapper import Mapper
 from slamcore.slam.system import is_held_out
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.run.slam import SlamJob, run_job
 
 
 def test_every_nth_frame_is_held_out() -> None:
@@ -57,7 +57,7 @@ def test_held_out_pixels_never_reach_mapping(tiny_sequence: Path, tmp_path: Path
 def test_eval_scores_training_and_held_out_views(tiny_sequence: Path, tmp_path: Path) -> None:
     from slamcore.config import EvalConfig
     from slamcore.formats.jsonfile import read_json_object
-    from slamcore.workflows.evaluate import evaluate_run
+    from slamcore.workflows.evaluate.evaluate import evaluate_run
 
     run = tmp_path / "run"
     cfg = build_config("tiny", overrides=["mapping.holdout_every=4"])

@@ -19,8 +19,8 @@ from slamcore.formats.trajectory import read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.loops import LoopCloser, optimise_graph
-from slamcore.workflows.evaluate import evaluate_run
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.evaluate.evaluate import evaluate_run
+from slamcore.workflows.run.slam import SlamJob, run_job
 
 INTR = Intrinsics(width=80, height=60, fx=60.0, fy=60.0, cx=40.0, cy=30.0)
 

@@ -22,8 +22,8 @@ from slamcore.slam.pose import constant_velocity, relative_motion
 from slamcore.slam.system import Mode
 from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
-from slamcore.workflows import frame_loop as frame_loop_module
-from slamcore.workflows.frame_loop import LiveClock
+from slamcore.workflows.run import frame_loop as frame_loop_module
+from slamcore.workflows.run.frame_loop import LiveClock
 from tests.slam.fitted import gt_pose, tiny_system
 
 TARGET = torch.tensor([0.3, -0.2, 0.1])

@@ -1,4 +1,4 @@
-"""Culling the ground-truth mesh in a second process (slamcore/workflows/cull_ahead.py):
+"""Culling the ground-truth mesh in a second process (slamcore/workflows/evaluate/cull_ahead.py):
 the same mesh as culling it here, errors raised here, and used only where it pays."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from slamcore.formats.ply import read_ply
 from slamcore.formats.trajectory import read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.mesh.cull import cull_mesh
-from slamcore.workflows.cull_ahead import (
+from slamcore.workflows.evaluate.cull_ahead import (
     CullAhead,
     CullJob,
     split_faces_estimate,
@@ -71,7 +71,7 @@ def test_it_is_used_only_where_it_pays() -> None:
 def test_an_evaluation_gives_the_same_metrics_either_way(tmp_path: Path) -> None:
     from slamcore.formats.ply import write_ply
     from slamcore.geometry.meshdata import TriangleMesh
-    from slamcore.workflows.evaluate import CullCameras, evaluate_files
+    from slamcore.workflows.evaluate.evaluate import CullCameras, evaluate_files
 
     poses, intr = _cameras()
     gt = read_ply(SAMPLE / "gt_mesh.ply")

@@ -1,4 +1,4 @@
-"""The checks made before the heavy modules load (slamcore/workflows/inputs.py): they load
+"""The checks made before the heavy modules load (slamcore/workflows/run/inputs.py): they load
 neither torch nor Open3D, and `slam run` / `slam map` refuse bad input with them alone.
 Evaluating a mesh file never loads torch (its start-up is a third of `slam eval MESH`)."""
 
@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from slamcore.config import build_config
-from slamcore.workflows.inputs import open_inputs
+from slamcore.workflows.run.inputs import open_inputs
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sample_data"
@@ -33,7 +33,7 @@ for args in json.loads(sys.argv[1]):
 
 
 def test_the_module_loads_neither_torch_nor_open3d() -> None:
-    code = "import sys, slamcore.workflows.inputs; print('torch' in sys.modules, 'open3d' in sys.modules)"
+    code = "import sys, slamcore.workflows.run.inputs; print('torch' in sys.modules, 'open3d' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT).stdout.split()
     assert out == ["False", "False"]

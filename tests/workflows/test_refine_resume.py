@@ -16,7 +16,7 @@ from slamcore.config import SlamConfig, build_config
 from slamcore.errors import SlamError
 from slamcore.formats.trajectory import read_tum
 from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
-from slamcore.workflows.slam import SlamJob, SlamSummary, run_job
+from slamcore.workflows.run.slam import SlamJob, SlamSummary, run_job
 
 ITERATIONS = 23  # not a multiple of the pose-update interval (5): stops land mid-block
 

@@ -17,7 +17,7 @@ from slamcore.workflows.progress import (
     REFINE_STAGE,
     ProgressEvent,
 )
-from slamcore.workflows.slam import SlamJob, default_run_dir, run_job, run_name
+from slamcore.workflows.run.slam import SlamJob, default_run_dir, run_job, run_name
 
 
 def _cfg(*extra: str):  # type: ignore[no-untyped-def]

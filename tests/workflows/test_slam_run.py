@@ -22,10 +22,10 @@ from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.slam.keyframes import KeyframeStore
 from slamcore.slam.smoothing import smooth_trajectory
-from slamcore.workflows.inputs import suggest_realtime_preset
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.progress import ProgressEvent
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.run.inputs import suggest_realtime_preset
+from slamcore.workflows.run.slam import SlamJob, run_job
 
 
 def _cfg(**kw):  # type: ignore[no-untyped-def]

@@ -14,10 +14,9 @@ import pytest
 
 from slamcore.errors import ConfigError
 from slamcore.eval.report import Headline, read_headline
-from slamcore.workflows.slam import SlamJob, run_job
-from slamcore.workflows.sweep import run_sweep
-from slamcore.workflows.sweep_plan import SweepSpec, parse_ints, plan_sweep, threads_per_worker
-from slamcore.workflows.sweep_report import (
+from slamcore.workflows.run.slam import SlamJob, run_job
+from slamcore.workflows.sweep.plan import SweepSpec, parse_ints, plan_sweep, threads_per_worker
+from slamcore.workflows.sweep.report import (
     REPORT_COLUMNS,
     RunResult,
     aggregate,
@@ -26,6 +25,7 @@ from slamcore.workflows.sweep_report import (
     mean_std,
     percent_change,
 )
+from slamcore.workflows.sweep.sweep import run_sweep
 
 DECODERS = ("relu", "mish", "swish-selu-mish")
 # one thread per run: results bit-identical whichever backend or resume produced them;

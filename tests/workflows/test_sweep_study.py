@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 
 from slamcore.errors import ConfigError, RunFolderError
-from slamcore.workflows import sweep_exec
-from slamcore.workflows.prepare import PrepareOptions, prepare
-from slamcore.workflows.sweep import report_sweep, run_sweep, sweep_results
-from slamcore.workflows.sweep_archive import RESULT_FILES, archive_sweep, restore_sweep
-from slamcore.workflows.sweep_plan import SweepSpec, Variant, parse_variants, plan_sweep
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
+from slamcore.workflows.sweep import execute as sweep_exec
+from slamcore.workflows.sweep.archive import RESULT_FILES, archive_sweep, restore_sweep
+from slamcore.workflows.sweep.plan import SweepSpec, Variant, parse_variants, plan_sweep
+from slamcore.workflows.sweep.sweep import report_sweep, run_sweep, sweep_results
 
 FAST = dict(preset="tiny", seeds=1, eval_points=2000, eval_views=4, workers=1,
             overrides=("mesh.voxel_size=0.15", "system.threads=1", "eval.cull=none"))

@@ -34,7 +34,7 @@ from slamcore.data.rosbag.sequence import read_bag_sequence
 from slamcore.data.rosbag.topics import TopicChoice, TopicInfo, is_bag, open_bag, topics_of
 from slamcore.data.sequence import META_FILE, write_sequence
 from slamcore.errors import ConfigError, DataError
-from slamcore.workflows.prepare_sources import (
+from slamcore.workflows.prepare.sources import (
     PrepareOptions,
     Source,
     bag_source,

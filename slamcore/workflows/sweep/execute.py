@@ -19,9 +19,9 @@ import torch
 from slamcore.checkpoint import RunFolder
 from slamcore.config import SlamConfig
 from slamcore.errors import ConfigError, RunFolderError
-from slamcore.workflows.evaluate import evaluate_run
+from slamcore.workflows.evaluate.evaluate import evaluate_run
 from slamcore.workflows.mesh import mesh_run
-from slamcore.workflows.slam import SlamJob, run_job
+from slamcore.workflows.run.slam import SlamJob, run_job
 
 log = logging.getLogger(__name__)
 

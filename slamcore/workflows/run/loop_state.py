@@ -19,7 +19,7 @@ from slamcore.data.frame import Frame
 from slamcore.formats.trajectory import Trajectory, tum_text, write_tum
 from slamcore.slam.system import Mode, SlamSystem
 from slamcore.utils.atomic import atomic_write_bytes
-from slamcore.workflows.refine import discard
+from slamcore.workflows.run.refine import discard
 
 log = logging.getLogger(__name__)
 

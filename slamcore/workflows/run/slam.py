@@ -1,5 +1,5 @@
 """`slam run`, `slam map` and `slam track`: open (or resume) the run folder, run the frame
-loop over a prepared sequence (workflows/frame_loop.py), then the final refinement and the
+loop over a prepared sequence (workflows/run/frame_loop.py), then the final refinement and the
 run's last files.
 
 Convention: estimated poses are c2w, written as TUM text (poses.tum) in the sequence's
@@ -28,11 +28,18 @@ from slamcore.formats.jsonfile import read_json_object
 from slamcore.formats.trajectory import read_tum
 from slamcore.slam.system import Mode, SlamSystem
 from slamcore.utils.runtime import device_name, make_generator, resolve_device
-from slamcore.workflows.frame_loop import frame_loop, trajectory_ate
-from slamcore.workflows.inputs import open_inputs
-from slamcore.workflows.job import SlamJob as SlamJob
-from slamcore.workflows.job import SlamSummary as SlamSummary
-from slamcore.workflows.loop_state import (
+from slamcore.workflows.progress import (
+    FIRST_FRAME_STAGE,
+    KERNEL_STAGE,
+    ProgressCallback,
+    ProgressEvent,
+    no_progress,
+)
+from slamcore.workflows.run.frame_loop import frame_loop, trajectory_ate
+from slamcore.workflows.run.inputs import open_inputs
+from slamcore.workflows.run.job import SlamJob as SlamJob
+from slamcore.workflows.run.job import SlamSummary as SlamSummary
+from slamcore.workflows.run.loop_state import (
     LoopState,
     fps_after_first,
     loop_fps,
@@ -42,18 +49,11 @@ from slamcore.workflows.loop_state import (
     save_poses_before_refinement,
     save_stage_poses,
 )
-from slamcore.workflows.observers import FrameObserver, Observers
-from slamcore.workflows.progress import (
-    FIRST_FRAME_STAGE,
-    KERNEL_STAGE,
-    ProgressCallback,
-    ProgressEvent,
-    no_progress,
-)
-from slamcore.workflows.refine import RefineOutcome, discard, refine_job
-from slamcore.workflows.runs import default_run_dir as default_run_dir
-from slamcore.workflows.runs import find_run_dir as find_run_dir
-from slamcore.workflows.runs import run_name as run_name
+from slamcore.workflows.run.observers import FrameObserver, Observers
+from slamcore.workflows.run.refine import RefineOutcome, discard, refine_job
+from slamcore.workflows.run.runs import default_run_dir as default_run_dir
+from slamcore.workflows.run.runs import find_run_dir as find_run_dir
+from slamcore.workflows.run.runs import run_name as run_name
 
 log = logging.getLogger(__name__)
 

@@ -1,5 +1,5 @@
 """The mesh part of `slam eval --protocol coslam`: the reconstruction culled with the cameras
-of the sequence's fixed culled ground truth (workflows/coslam_gt.py: every 2nd ground-truth
+of the sequence's fixed culled ground truth (workflows/evaluate/coslam_gt.py: every 2nd ground-truth
 pose plus virtual cameras), ICP of its vertices to the GT's, accuracy / completion / ratio
 from `eval.samples` samples with the sampling floor beside accuracy, and Co-SLAM's Depth L1
 over seeded views saved beside the fixed ground truth and reused by every run.
@@ -33,7 +33,7 @@ from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull_coslam import coslam_cull
 from slamcore.utils.atomic import atomic_write
 from slamcore.utils.runtime import Timer
-from slamcore.workflows.coslam_gt import FixedGroundTruth, accuracy_floor, fingerprint
+from slamcore.workflows.evaluate.coslam_gt import FixedGroundTruth, accuracy_floor, fingerprint
 
 log = logging.getLogger(__name__)
 

@@ -20,10 +20,10 @@ from slamcore.formats.trajectory import Trajectory
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
-from slamcore.workflows.job import SlamJob
-from slamcore.workflows.loop_state import LoopState, loop_fps, save_checkpoint
-from slamcore.workflows.observers import FrameEvent, Observers
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent
+from slamcore.workflows.run.job import SlamJob
+from slamcore.workflows.run.loop_state import LoopState, loop_fps, save_checkpoint
+from slamcore.workflows.run.observers import FrameEvent, Observers
 
 log = logging.getLogger(__name__)
 

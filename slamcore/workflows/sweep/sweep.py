@@ -41,14 +41,14 @@ from slamcore.eval.report import read_headline
 from slamcore.utils.atomic import atomic_write_text
 from slamcore.utils.runtime import available_cores, resolve_device
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
-from slamcore.workflows.sweep_exec import (
+from slamcore.workflows.sweep.execute import (
     RunOutcome,
     RunTask,
     run_inline,
     run_pool,
     run_ray,
 )
-from slamcore.workflows.sweep_plan import (
+from slamcore.workflows.sweep.plan import (
     BASELINE,
     SweepRun,
     SweepSpec,
@@ -61,7 +61,7 @@ from slamcore.workflows.sweep_plan import (
     settings_config,
     threads_per_worker,
 )
-from slamcore.workflows.sweep_report import (
+from slamcore.workflows.sweep.report import (
     IMPROVEMENT_NOTE,
     RunResult,
     SweepReport,
@@ -138,7 +138,7 @@ class SweepResult:
 
 def code_version() -> CodeVersion:
     """The package version and, in a git checkout, its commit and whether it has edits."""
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[3]
     if not (root / ".git").exists():
         return CodeVersion(__version__, None, None)
     try:

@@ -24,7 +24,7 @@ from slamcore.errors import ConfigError
 from slamcore.formats.images import rgb_to_uint8
 from slamcore.slam.system import SlamSystem
 from slamcore.workflows.mesh import field_mesh, keyframe_points
-from slamcore.workflows.observers import FrameEvent, camera_centres
+from slamcore.workflows.run.observers import FrameEvent, camera_centres
 
 log = logging.getLogger(__name__)
 

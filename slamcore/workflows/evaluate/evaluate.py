@@ -53,10 +53,10 @@ from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import cull_mesh, subsample_cameras
 from slamcore.utils.runtime import Timer, available_cores
-from slamcore.workflows.coslam_gt import FOLDER as COSLAM_FOLDER
-from slamcore.workflows.coslam_gt import FixedGroundTruth, fixed_ground_truth
-from slamcore.workflows.cull_ahead import CullAhead, CullJob, worth_culling_ahead
-from slamcore.workflows.evaluate_coslam import ICP_TEXT, coslam_mesh_eval, read_virtual_cameras
+from slamcore.workflows.evaluate.coslam import ICP_TEXT, coslam_mesh_eval, read_virtual_cameras
+from slamcore.workflows.evaluate.coslam_gt import FOLDER as COSLAM_FOLDER
+from slamcore.workflows.evaluate.coslam_gt import FixedGroundTruth, fixed_ground_truth
+from slamcore.workflows.evaluate.cull_ahead import CullAhead, CullJob, worth_culling_ahead
 from slamcore.workflows.progress import Phases, ProgressCallback, no_progress
 
 log = logging.getLogger(__name__)
@@ -416,7 +416,10 @@ def evaluate_run(run_dir: Path, cfg: EvalConfig, metrics_path: Path | None = Non
 
 def _run_views(run_dir: Path, cfg: EvalConfig, timer: Timer) -> tuple[ViewResult, ...]:
     """The run's view-synthesis scores, when it asks for them and holds what they need."""
-    from slamcore.workflows.views import evaluate_views, has_views  # torch: only a run's views
+    from slamcore.workflows.evaluate.views import (  # torch: only a run's views
+        evaluate_views,
+        has_views,
+    )
 
     if cfg.view_frames <= 0 or not has_views(run_dir):
         return ()
@@ -427,7 +430,7 @@ def _run_views(run_dir: Path, cfg: EvalConfig, timer: Timer) -> tuple[ViewResult
 def _gt_culling_ahead(gt_path: Path | None, cameras: CullCameras | None, cfg: EvalConfig
                       ) -> AbstractContextManager[CullAhead | None]:
     """A child process culling the ground-truth mesh while this one goes on, where that pays
-    (slamcore.workflows.cull_ahead), else nothing."""
+    (slamcore.workflows.evaluate.cull_ahead), else nothing."""
     if (gt_path is None or cameras is None or cameras.depth_maps is not None
             or cfg.protocol != "own"):
         return nullcontext()

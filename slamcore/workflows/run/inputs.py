@@ -21,7 +21,7 @@ DEFAULT_PRESET_FOR_SOURCE = {**PRESET_FOR_SOURCE, "synthetic": "quick"}
 
 def default_sequence() -> Path:
     """The bundled sample sequence (`sample_data/` at the repository root)."""
-    path = Path(__file__).resolve().parents[2] / "sample_data"
+    path = Path(__file__).resolve().parents[3] / "sample_data"
     if not (path / "sequence.json").is_file():
         raise DataError(f"no SEQUENCE given and the bundled sample sequence {path} is missing; "
                         "regenerate it with scripts/make_sample_data.sh")
