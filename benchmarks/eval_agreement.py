@@ -42,11 +42,7 @@ from slamcore.mesh.cull import (
     subsample_cameras,
     visible_vertices,
 )
-from slamcore.workflows.evaluate.evaluate import (
-    _sequence_of,
-    read_sequence_info,
-    run_cameras,
-)
+from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras, sequence_of
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLICA = ROOT.parent / "shared" / "data" / "replica_office0_4frames"
@@ -113,7 +109,7 @@ def compare_case(label: str, rec: TriangleMesh, gt: TriangleMesh, poses: np.ndar
 
 
 def run_case(run: Path, seeds: int, views: int) -> None:
-    seq = read_sequence_info(_sequence_of(run))
+    seq = read_sequence_info(sequence_of(run))
     cams = run_cameras(seq, run / "poses.tum", EvalConfig())
     assert cams is not None and seq.gt_mesh is not None, f"{run}: no cameras or GT mesh"
     compare_case(f"{run} ({len(cams.poses)} cameras)", read_ply(run / "mesh.ply"),

@@ -34,7 +34,8 @@ from slamcore.formats.trajectory import read_matrix_rows, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.utils.runtime import Timer
-from slamcore.workflows.evaluate.evaluate import CullCameras, evaluate_files, read_sequence_info
+from slamcore.workflows.evaluate.evaluate import evaluate_files
+from slamcore.workflows.evaluate.inputs import CullCameras, read_sequence_info
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLICA = ROOT.parent / "shared" / "data" / "replica_office0_4frames"

@@ -43,11 +43,8 @@ from slamcore.config.sections import CullMode
 from slamcore.data.sequence import Sequence
 from slamcore.eval.report import Headline
 from slamcore.utils.runtime import device_name
-from slamcore.workflows.evaluate.evaluate import (
-    evaluate_files,
-    read_sequence_info,
-    run_cameras,
-)
+from slamcore.workflows.evaluate.evaluate import evaluate_files
+from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from slamcore.workflows.run.inputs import dataset_preset, suggest_realtime_preset

@@ -28,7 +28,8 @@ def _config(cull: str | None, points: int | None, views: int | None,
             sets: list[str] | None = None, virtual_cameras: Path | None = None,
             view_frames: int | None = None, view_stride: int | None = None) -> EvalConfig:
     """EvalConfig defaults, then `--set eval.KEY=VALUE`, then the explicit flags."""
-    from slamcore.workflows.evaluate.evaluate import check_protocol, eval_config
+    from slamcore.workflows.evaluate.evaluate import eval_config
+    from slamcore.workflows.evaluate.protocols import mesh_protocol
 
     cfg = eval_config(sets or [])
     changes = {"cull": cull, "samples": points, "n_views": views, "seed": seed,
@@ -36,14 +37,15 @@ def _config(cull: str | None, points: int | None, views: int | None,
                "virtual_cameras": str(virtual_cameras) if virtual_cameras else None,
                "view_frames": view_frames, "view_stride": view_stride}
     cfg = dataclasses.replace(cfg, **{k: v for k, v in changes.items() if v is not None})  # type: ignore[arg-type]
-    check_protocol(cfg.protocol)
+    mesh_protocol(cfg)  # every eval key checked, before a file is read
     return cfg
 
 
 def _files(target: Path | None, gt: Path | None, traj: Path | None,
            gt_traj: Path | None, output: Path | None, sequence: Path | None,
            cfg: EvalConfig, progress: ProgressCallback) -> EvalReport:
-    from slamcore.workflows.evaluate.evaluate import evaluate_files, read_sequence_info, run_cameras
+    from slamcore.workflows.evaluate.evaluate import evaluate_files
+    from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras
 
     if target is not None and target.suffix.lower() != ".ply":
         raise EvaluationError(f"{target} is neither a run folder nor a .ply mesh")

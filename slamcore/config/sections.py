@@ -31,6 +31,21 @@ ViewBox = Literal["auto", "replica", "rgbd"]
 MotionPrior = Literal["none", "ground"]
 TrackingMethod = Literal["render", "sdf", "sdf+render", "odometry"]
 
+#: "coslam" is a value of three choices, each meaning something else: every use names which.
+#: eval.protocol: the project's own evaluation, or Co-SLAM's (neural_slam_eval's) protocol.
+OWN_PROTOCOL: Protocol = "own"
+COSLAM_PROTOCOL: Protocol = "coslam"
+#: mesh.extract: marching cubes near the observed points, or Co-SLAM's over the whole bound.
+OBSERVED_EXTRACTION: Extraction = "observed"
+COSLAM_EXTRACTION: Extraction = "coslam"
+#: render.weight_scale: the SDF bell width Co-SLAM's code computes (tr^2), or the paper's (tr).
+COSLAM_WEIGHT_SCALE: WeightScale = "coslam"
+TRUNCATION_WEIGHT_SCALE: WeightScale = "truncation"
+#: eval.view_box: "auto" picks by the data; Co-SLAM's default box (its --dataset_type) is
+#: Replica's.
+AUTO_VIEW_BOX: ViewBox = "auto"
+COSLAM_VIEW_BOX: ViewBox = "replica"
+
 
 @dataclass(frozen=True)
 class EncodingConfig:
@@ -93,7 +108,7 @@ class RenderConfig:
     #: Width of the sigmoid bell that turns SDF into weights. "coslam": sigmoid(s / tr^2) with
     #: s in metres, what Co-SLAM's code computes (it divides its SDF, already in truncation
     #: units, by tr again); "truncation": sigmoid(s / tr), the formula as written in the paper.
-    weight_scale: WeightScale = "coslam"
+    weight_scale: WeightScale = COSLAM_WEIGHT_SCALE
     #: Rays per chunk when rendering whole images for evaluation (no gradient).
     eval_chunk: int = setting(8192, ge=1)
 
@@ -266,7 +281,7 @@ class MeshConfig:
     #: "observed": marching cubes only near the keyframes' depth points (above); "coslam":
     #: Co-SLAM's extraction, over the whole bound, keeping cubes whose 8 corners all have
     #: |sdf| < extract_truncations * field.truncation.
-    extract: Extraction = "observed"
+    extract: Extraction = OBSERVED_EXTRACTION
     extract_truncations: float = setting(3.0, gt=0)
 
 
@@ -301,11 +316,11 @@ class EvalConfig:
     max_scale_ratio: float = setting(10.0, ge=1)  # meshes whose sizes differ more are rejected (units)
     #: "own" (the default: defined for any camera coverage, see README "Evaluation protocol")
     #: or "coslam" (Co-SLAM's neural_slam_eval: ICP, culling with every camera, its Depth L1).
-    protocol: Protocol = "own"
+    protocol: Protocol = OWN_PROTOCOL
     #: coslam: the box of virtual-view origins: "replica" (OBB scaled 0.3, 0.7, 0.7, +0.4 m z),
     #: "rgbd" (0.3, 0.6, 0.6), or "auto" (replica when the sequence or GT path names Replica,
     #: or for a bare mesh as Co-SLAM's --dataset_type default; else rgbd).
-    view_box: ViewBox = "auto"
+    view_box: ViewBox = AUTO_VIEW_BOX
     #: coslam: the fixed ground truth is culled with every n-th pose of the sequence's whole
     #: ground-truth trajectory (Co-SLAM's `--skip 2`), plus the virtual cameras.
     cull_stride: int = setting(2, ge=1)

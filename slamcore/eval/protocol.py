@@ -1,5 +1,6 @@
-"""The evaluation protocols ("own" and Co-SLAM's) and the record of how a report was made:
-which protocol, which mesh extraction, which culling with how many cameras, which alignment.
+"""The record of how an evaluation report was made (which protocol, which mesh extraction,
+which culling with how many cameras, which alignment) and how a mesh file was made (its
+sidecar). The protocols themselves are slamcore.workflows.evaluate.protocols.
 
 Convention: names are lower-case strings as given to `--protocol` / `eval.protocol` and
 `--extract` / `mesh.extract`.
@@ -12,26 +13,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import get_args
 
-from slamcore.config.sections import Extraction, Protocol, ViewBox
+from slamcore.config.sections import Extraction
 from slamcore.errors import ConfigError, FormatError
 from slamcore.formats.jsonfile import read_json_object
 from slamcore.utils.atomic import atomic_write_text
 
-#: The choices, as the config declares them.
-PROTOCOLS: tuple[str, ...] = get_args(Protocol)
+#: The mesh extractions, as the config declares them.
 EXTRACTIONS: tuple[str, ...] = get_args(Extraction)
-VIEW_BOXES: tuple[str, ...] = get_args(ViewBox)
 
 #: Co-SLAM's ICP: point-to-point on the meshes' vertices, identity start.
 COSLAM_ICP_THRESHOLD = 0.1
-
-
-def check_protocol(name: str) -> str:
-    """Return `name` or raise `ConfigError` naming the key and the valid values."""
-    if name not in PROTOCOLS:
-        raise ConfigError(f"config key 'eval.protocol' (--protocol): unknown protocol "
-                          f"'{name}' (valid: {', '.join(PROTOCOLS)})")
-    return name
 
 
 def check_extraction(name: str) -> str:
@@ -39,13 +30,6 @@ def check_extraction(name: str) -> str:
     if name not in EXTRACTIONS:
         raise ConfigError(f"config key 'mesh.extract' (--extract): unknown extraction "
                           f"'{name}' (valid: {', '.join(EXTRACTIONS)})")
-    return name
-
-
-def check_view_box(name: str) -> str:
-    if name not in VIEW_BOXES:
-        raise ConfigError(f"config key 'eval.view_box': unknown box '{name}' "
-                          f"(valid: {', '.join(VIEW_BOXES)})")
     return name
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from slamcore.config.sections import COSLAM_PROTOCOL, OWN_PROTOCOL
 from slamcore.errors import FormatError
 from slamcore.eval.coslam_depth import CoslamDepthResult
 from slamcore.eval.depth import DepthResult
@@ -214,8 +215,8 @@ def detail_table(m: Metrics) -> str:
 
 
 #: What each protocol's Depth L1 measures (never one unexplained label for both).
-DEPTH_TITLES = {"own": "Depth L1, random views in the GT box [cm]",
-                "coslam": "Depth L1, Co-SLAM's views of observed GT [cm]"}
+DEPTH_TITLES: dict[str, str] = {OWN_PROTOCOL: "Depth L1, random views in the GT box [cm]",
+                                 COSLAM_PROTOCOL: "Depth L1, Co-SLAM's views of observed GT [cm]"}
 
 
 def _title(key: str, title: str, m: Metrics) -> str:

@@ -56,6 +56,8 @@ class CoslamCull:
 
 #: Where Co-SLAM's occlusion look-up samples the pixel [v, u]: (u + 0.5, v + 0.5).
 PIXEL_CENTRE = 0.5
+#: The culling a reconstruction result records when it was culled by these rules.
+CULL_LABEL = "coslam"
 
 
 def coslam_masks(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.float64],

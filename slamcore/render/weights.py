@@ -10,7 +10,7 @@ import torch
 from torch import Tensor
 
 from slamcore.config.checks import choices
-from slamcore.config.sections import WeightScale
+from slamcore.config.sections import COSLAM_WEIGHT_SCALE, TRUNCATION_WEIGHT_SCALE, WeightScale
 from slamcore.errors import ConfigError
 
 WEIGHT_SCALES = choices(WeightScale)
@@ -22,9 +22,9 @@ def bell_scale(mode: str, truncation: float) -> float:
     "coslam": truncation^2 (Co-SLAM divides its SDF, already in truncation units, by tr);
     "truncation": truncation (sigmoid(s / tr) with s in metres).
     """
-    if mode == "coslam":
+    if mode == COSLAM_WEIGHT_SCALE:
         return truncation * truncation
-    if mode == "truncation":
+    if mode == TRUNCATION_WEIGHT_SCALE:
         return truncation
     raise ConfigError(f"render.weight_scale must be one of {', '.join(WEIGHT_SCALES)}, got '{mode}'")
 

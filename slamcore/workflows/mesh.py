@@ -10,7 +10,7 @@ import torch
 
 from slamcore.checkpoint import RunFolder
 from slamcore.config.checks import choices
-from slamcore.config.sections import CullMode
+from slamcore.config.sections import COSLAM_EXTRACTION, CullMode
 from slamcore.data.sequence import Sequence
 from slamcore.errors import ConfigError, RunFolderError
 from slamcore.eval.protocol import MeshOrigin, check_extraction, write_origin
@@ -127,7 +127,7 @@ def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
     field, seq = load_field(run, device)
     voxel = voxel or cfg.mesh.voxel_size
     bounds = np.asarray(seq.bounds)
-    if method == "coslam":
+    if method == COSLAM_EXTRACTION:
         band = cfg.mesh.extract_truncations * cfg.field.truncation
         mesh = field_mesh(field, bounds, voxel, cfg.mesh.chunk, band=band)
     else:

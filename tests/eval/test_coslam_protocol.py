@@ -16,14 +16,20 @@ from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import keep_faces
 from slamcore.mesh.cull_coslam import coslam_cull
-from slamcore.utils.runtime import Timer
 from slamcore.workflows.evaluate.coslam import coslam_mesh_eval
 from slamcore.workflows.evaluate.coslam_gt import FixedGroundTruth, cull_ground_truth
+from slamcore.workflows.evaluate.mesh_protocol import MeshInputs, MeshOutcome
+from slamcore.workflows.evaluate.own import OwnProtocol
 from tests.eval.eval_meshes import grid_plane, moved, room
 
 CFG = EvalConfig(protocol="coslam", samples=20_000, n_views=12, view_size=120,
                  view_focal=72.0, view_box="rgbd")
 INTR = Intrinsics(width=64, height=48, fx=24.0, fy=24.0, cx=31.5, cy=23.5)
+
+
+def _own(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig) -> MeshOutcome:
+    """The own protocol on two meshes without cameras."""
+    return OwnProtocol(cfg).evaluate(MeshInputs(rec, gt, ("rec", "gt"), None, "test"))
 
 
 def centre_cameras() -> np.ndarray:
@@ -71,9 +77,7 @@ def test_a_moved_mesh_reads_one_cm_without_icp_and_zero_with_it(tmp_path: Path) 
     rec = moved(gt, (0.0, 0.0, 0.01))
     cfg = dataclasses.replace(CFG, n_views=0, samples=200_000)
     own = dataclasses.replace(cfg, protocol="own", cull="none", icp=False)
-    from slamcore.workflows.evaluate.evaluate import _own_mesh_eval
-
-    no_icp = _own_mesh_eval(rec, gt, own, None, ("rec", "gt"), Timer())[0]
+    no_icp = _own(rec, gt, own).reconstruction
     assert no_icp.accuracy_m == pytest.approx(0.01, rel=0.02)  # + ~1 mm sample spacing
     assert no_icp.completion_m == pytest.approx(0.01, rel=0.02)
     with_icp = coslam_mesh_eval(rec, gt, cfg, None, tmp_path, ("rec", "gt"), [])
@@ -92,8 +96,6 @@ def _without_share(mesh: TriangleMesh, share: float) -> TriangleMesh:
 
 
 def test_deleting_surface_raises_coslam_depth_l1_but_not_the_own_one(tmp_path: Path) -> None:
-    from slamcore.workflows.evaluate.evaluate import _own_mesh_eval
-
     gt = room(subdivisions=4)
     values, own_values = [], []
     for k, share in enumerate((0.0, 0.25, 0.5)):
@@ -105,7 +107,7 @@ def test_deleting_surface_raises_coslam_depth_l1_but_not_the_own_one(tmp_path: P
         values.append(got.depth.depth_l1_m)
         own = dataclasses.replace(CFG, protocol="own", cull="none", view_size=60,
                                   view_focal=36.0)
-        own_depth = _own_mesh_eval(rec, gt, own, None, ("rec", "gt"), Timer())[1]
+        own_depth = _own(rec, gt, own).depth
         assert own_depth is not None
         own_values.append(own_depth.depth_l1_m)
     assert values[0] == 0.0 and 0.0 < values[1] < values[2]

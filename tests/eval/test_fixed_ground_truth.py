@@ -24,7 +24,8 @@ from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import raycasting_scene
 from slamcore.mesh.cull_coslam import coslam_cull, coslam_masks, coslam_visibility
 from slamcore.mesh.virtual_cameras import place_virtual_cameras
-from slamcore.workflows.evaluate.evaluate import evaluate_files, read_sequence_info, run_cameras
+from slamcore.workflows.evaluate.evaluate import evaluate_files
+from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras
 from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from tests.eval.eval_meshes import grid_plane, moved, room
 

@@ -71,7 +71,8 @@ def test_it_is_used_only_where_it_pays() -> None:
 def test_an_evaluation_gives_the_same_metrics_either_way(tmp_path: Path) -> None:
     from slamcore.formats.ply import write_ply
     from slamcore.geometry.meshdata import TriangleMesh
-    from slamcore.workflows.evaluate.evaluate import CullCameras, evaluate_files
+    from slamcore.workflows.evaluate.evaluate import evaluate_files
+    from slamcore.workflows.evaluate.inputs import CullCameras
 
     poses, intr = _cameras()
     gt = read_ply(SAMPLE / "gt_mesh.ply")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.config import EvalConfig
+from slamcore.config.sections import AUTO_VIEW_BOX, COSLAM_PROTOCOL, COSLAM_VIEW_BOX
 from slamcore.data.parsers.common import checked_pose, read_matrix_text
+from slamcore.data.sequence import GT_FILE
 from slamcore.errors import DataError, EvaluationError
 from slamcore.eval.coslam_depth import (
     CoslamDepthResult,
@@ -27,13 +30,22 @@ from slamcore.eval.coslam_depth import (
     view_box,
 )
 from slamcore.eval.depth import view_intrinsics
-from slamcore.eval.protocol import COSLAM_ICP_THRESHOLD
+from slamcore.eval.protocol import COSLAM_ICP_THRESHOLD, ProtocolRecord
 from slamcore.eval.reconstruction import ReconstructionResult, icp_align, reconstruction_metrics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull_coslam import coslam_cull
+from slamcore.mesh.cull_coslam import CULL_LABEL, coslam_cull
 from slamcore.utils.atomic import atomic_write
 from slamcore.utils.runtime import Timer
-from slamcore.workflows.evaluate.coslam_gt import FixedGroundTruth, accuracy_floor, fingerprint
+from slamcore.workflows.evaluate.coslam_gt import FOLDER as FIXED_GT_FOLDER
+from slamcore.workflows.evaluate.coslam_gt import (
+    FixedGroundTruth,
+    accuracy_floor,
+    fingerprint,
+    fixed_ground_truth,
+)
+from slamcore.workflows.evaluate.cull_ahead import CullAhead
+from slamcore.workflows.evaluate.inputs import CullCameras
+from slamcore.workflows.evaluate.mesh_protocol import MeshInputs, MeshOutcome
 
 log = logging.getLogger(__name__)
 
@@ -74,13 +86,13 @@ def read_virtual_cameras(folder: Path) -> NDArray[np.float64]:
     return np.stack(poses)
 
 
-def box_kind(cfg: EvalConfig, hints: list[str]) -> str:
+def box_kind(cfg: EvalConfig, hints: list[str] | tuple[str, ...]) -> str:
     """The view box: as configured, or for "auto" "replica" when a hint (sequence source
     format, GT mesh path) names Replica or there is no hint (Co-SLAM's default), else rgbd."""
-    if cfg.view_box != "auto":
+    if cfg.view_box != AUTO_VIEW_BOX:
         return cfg.view_box
     if not hints or any("replica" in h.lower() for h in hints):
-        return "replica"
+        return COSLAM_VIEW_BOX
     return "rgbd"
 
 
@@ -121,7 +133,8 @@ def _cull_rec(rec: TriangleMesh, fixed: FixedGroundTruth, name: str) -> Triangle
 
 def coslam_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
                      fixed: FixedGroundTruth | None, out_dir: Path, names: tuple[str, str],
-                     hints: list[str], timer: Timer | None = None) -> CoslamOutcome:
+                     hints: list[str] | tuple[str, ...], timer: Timer | None = None
+                     ) -> CoslamOutcome:
     """Co-SLAM's protocol on two meshes against the fixed culled ground truth `fixed` (None:
     a bare mesh, evaluated unculled). Phases are timed into `timer` (culling, icp,
     samples_kdtree, floor, view_sampling, depth_views)."""
@@ -138,7 +151,7 @@ def coslam_mesh_eval(rec: TriangleMesh, gt: TriangleMesh, cfg: EvalConfig,
     with timer.section("samples_kdtree"):
         recon = reconstruction_metrics(rec, gt, cfg.samples, cfg.completion_threshold,
                                        cfg.fscore_threshold, cfg.seed, None,
-                                       cull="coslam" if n_cams else "none", cull_cameras=n_cams)
+                                       cull=CULL_LABEL if n_cams else "none", cull_cameras=n_cams)
     with timer.section("floor"):
         floor = (accuracy_floor(fixed, cfg.samples, cfg.seed) if fixed is not None else
                  reconstruction_metrics(gt, gt, cfg.samples, seed=cfg.seed).accuracy_m)
@@ -167,3 +180,64 @@ def _depth(rec: TriangleMesh, gt: TriangleMesh, unseen: NDArray[np.float64], cfg
         except EvaluationError as exc:
             log.warning("%s", exc)
             return None, path
+
+
+def fixed_gt_of(gt: TriangleMesh, cameras: CullCameras | None, cfg: EvalConfig, out_dir: Path
+                ) -> FixedGroundTruth | None:
+    """Co-SLAM's fixed culled ground truth of the cameras' sequence; None without cameras (a
+    bare mesh: evaluated unculled, with a note)."""
+    if cameras is None:
+        return None
+    if cameras.whole_traj is None or cameras.sequence is None:
+        raise EvaluationError(
+            f"Co-SLAM's protocol scores against a ground truth culled once with the whole "
+            f"ground-truth trajectory: it needs the sequence's ground-truth mesh and trajectory, "
+            f"and {cameras.sequence or 'the sequence'} has no {GT_FILE}")
+    given = read_virtual_cameras(Path(cfg.virtual_cameras)) if cfg.virtual_cameras else None
+    return fixed_ground_truth(gt, cameras.whole_traj, cameras.intrinsics, cfg,
+                              cameras.sequence / FIXED_GT_FOLDER,
+                              Path(out_dir) / FIXED_GT_FOLDER, given)
+
+
+def fixed_text(fixed: FixedGroundTruth | None) -> str:
+    if fixed is None:
+        return ""
+    return (f"{fixed.folder} ({'reused' if fixed.reused else 'made now'}: "
+            f"{len(fixed.mesh.faces)} faces, {fixed.area_m2:.2f} m², {len(fixed.unseen)} "
+            f"unseen points)")
+
+
+@dataclass(frozen=True)
+class CoslamProtocol:
+    """Co-SLAM's protocol with its settings (`eval.*`)."""
+
+    cfg: EvalConfig
+    name: str = COSLAM_PROTOCOL
+
+    @property
+    def phases(self) -> int:
+        return 1  # culling, sampling and depth views, as one phase
+
+    @property
+    def needs_cameras(self) -> bool:
+        return True
+
+    def evaluate(self, inputs: MeshInputs) -> MeshOutcome:
+        inputs.phases.start("Co-SLAM protocol: culling, sampling, depth views")
+        fixed = fixed_gt_of(inputs.gt, inputs.cameras, self.cfg, inputs.out_dir)
+        got = coslam_mesh_eval(inputs.rec, inputs.gt, self.cfg, fixed, inputs.out_dir,
+                               inputs.names, [*inputs.hints, inputs.names[1]], inputs.timer)
+        n_traj = 0 if inputs.cameras is None else len(inputs.cameras.poses)
+        record = ProtocolRecord(self.name, inputs.extraction,
+                                "occlusion" if got.cameras else "none", got.cameras,
+                                fixed.trajectory_poses if fixed else n_traj,
+                                got.virtual_cameras, ICP_TEXT, fixed_gt=fixed_text(fixed),
+                                camera_stride=fixed.stride if fixed else 0)
+        written = () if got.views_file is None else (got.views_file,)
+        return MeshOutcome(got.reconstruction, got.depth, got.aligned_rec, got.culled_gt,
+                           record, written)
+
+    def cull_ahead(self, gt_path: Path | None, cameras: CullCameras | None
+                   ) -> AbstractContextManager[CullAhead | None]:
+        """Never: the fixed ground truth is culled once per sequence and then reused."""
+        return nullcontext()

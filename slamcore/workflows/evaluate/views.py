@@ -18,8 +18,8 @@ from numpy.typing import NDArray
 
 from slamcore.checkpoint import RunFolder
 from slamcore.config import EvalConfig, SlamConfig
+from slamcore.config.checks import check_section
 from slamcore.data.sequence import Sequence, match_timestamps
-from slamcore.errors import ConfigError
 from slamcore.eval.views import ViewPair, ViewResult, score_views
 from slamcore.field.field import SceneField
 from slamcore.formats.trajectory import read_tum
@@ -68,9 +68,7 @@ def _pairs(field: SceneField, seq: Sequence, poses: NDArray[np.float64], frames:
 def evaluate_views(run_dir: Path, cfg: EvalConfig, device: str = "auto"
                    ) -> tuple[ViewResult, ...]:
     """Scores on the training frames and, when the run held frames out, on those."""
-    if cfg.view_stride < 1 or cfg.view_frames < 0:
-        raise ConfigError("config keys 'eval.view_stride' (>= 1) and 'eval.view_frames' "
-                          f"(>= 0) are out of range: {cfg.view_stride}, {cfg.view_frames}")
+    check_section(cfg, "eval")  # the ranges declared in slamcore.config.sections
     run = RunFolder(run_dir)
     run_cfg = run.read_manifest().slam_config()
     field, seq = load_field(run, resolve_device(device))
