@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slamcore.config import build_config
+from slamcore.config import DecoderChoice, build_config
 from slamcore.errors import SlamError
 from slamcore.utils.atomic import atomic_write_text
 
@@ -111,7 +111,7 @@ def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> None:
     from slamcore.workflows.run.slam import SlamJob, run_job
 
     if not (run.path / "mesh.ply").is_file():
-        cfg = build_config("replica", decoder=run.variant, overrides=[
+        cfg = build_config("replica", decoder=DecoderChoice(run.variant), overrides=[
             f"system.seed={run.seed}", f"system.threads={args.threads}",
             f"system.device={args.device}"])
         start = time.perf_counter()
@@ -220,7 +220,7 @@ def measure(args: argparse.Namespace, sequence: Path) -> int:
     from slamcore.workflows.progress import ProgressEvent
     from slamcore.workflows.run.slam import SlamJob, run_job
 
-    cfg = build_config("replica", decoder="relu", overrides=[
+    cfg = build_config("replica", decoder=DecoderChoice("relu"), overrides=[
         f"system.threads={args.threads}", f"system.device={args.device}"])
     marks: list[tuple[float, float]] = [(time.process_time(), time.perf_counter())]
 

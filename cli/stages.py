@@ -10,7 +10,14 @@ import typer
 
 from cli.common import console, literal, out, print_written, user_errors
 from cli.progress import Display, StopRequest, progress_bar, stop_on_interrupt
-from slamcore.config import DECODER_PRESETS, PRESETS, MeshConfig, SlamConfig, build_config
+from slamcore.config import (
+    DECODER_PRESETS,
+    PRESETS,
+    DecoderChoice,
+    MeshConfig,
+    SlamConfig,
+    build_config,
+)
 
 if TYPE_CHECKING:  # the workflows import torch: only inside the commands (fast --help)
     from slamcore.workflows.run.slam import SlamJob, SlamSummary
@@ -37,18 +44,15 @@ ALLOW_CHANGES = typer.Option(False, "--allow-changes", help="Resume a run folder
                              "other than its own (not field.*); recorded in manifest.json.")
 
 
-def _config(sequence: Path, preset: str | None, decoder: str | None, hidden: int | None,
-            layers: int | None, color_hidden: int | None, color_layers: int | None,
-            device: str, seed: int | None, sets: list[str] | None,
-            config: Path | None) -> SlamConfig:
+def _config(sequence: Path, preset: str | None, decoder: DecoderChoice, device: str,
+            seed: int | None, sets: list[str] | None, config: Path | None) -> SlamConfig:
     from slamcore.workflows.run.inputs import suggest_preset
 
     overrides = [f"system.device={device}"]
     if seed is not None:
         overrides.append(f"system.seed={seed}")
     return build_config(preset or suggest_preset(sequence), config,
-                        overrides + list(sets or []), decoder, hidden, layers, color_hidden,
-                        color_layers)
+                        overrides + list(sets or []), decoder)
 
 
 def _drive(job: SlamJob, label: str, viewer: str | None = None) -> None:
@@ -186,9 +190,10 @@ def register(app: typer.Typer) -> None:
         if offline and not realtime:
             raise typer.BadParameter("--offline needs --realtime")
         live = ["realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
+        choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
         cfg = _config(seq, preset or (suggest_realtime_preset(seq) if realtime else None),
-                      decoder, hidden, layers, color_hidden, color_layers, device, seed,
-                      (live if realtime else []) + list(sets or []), config)
+                      choice, device, seed, (live if realtime else []) + list(sets or []),
+                      config)
         open_inputs(seq, cfg)  # bad input is answered before torch loads
         from slamcore.workflows.run.slam import SlamJob
 
@@ -210,8 +215,8 @@ def register(app: typer.Typer) -> None:
         from slamcore.workflows.run.runs import default_run_dir
 
         seq = sequence or default_sequence()
-        cfg = _config(seq, preset, decoder, hidden, layers, color_hidden, color_layers,
-                      device, seed, sets, config)
+        choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
+        cfg = _config(seq, preset, choice, device, seed, sets, config)
         open_inputs(seq, cfg)  # bad input is answered before torch loads
         from slamcore.workflows.run.slam import SlamJob
 
@@ -276,8 +281,8 @@ def register(app: typer.Typer) -> None:
         seq = default_sequence()
         # offline: every frame, so the demo's figures do not depend on the machine's load
         offline = ["realtime.offline=true"] if preset == "realtime" else []
-        cfg = _config(seq, preset, None, None, None, None, None, device, None,
-                      offline + list(sets or []), None)
+        cfg = _config(seq, preset, DecoderChoice(), device, None, offline + list(sets or []),
+                      None)
         with progress_bar() as bar:
             result = demo(seq, out_dir, cfg, views, Display(bar, "demo"))
         print_written([*result.summary.written, result.mesh.path, *result.report.written])

@@ -225,36 +225,14 @@ DECODER_PRESETS: dict[str, DecoderConfig] = {
 }
 
 
-def decoder_preset(
-    name: str,
-    hidden: int | None = None,
-    layers: int | None = None,
-    color_hidden: int | None = None,
-    color_layers: int | None = None,
-    geo_features: int = 15,
-) -> DecoderConfig:
-    """The decoder variant `name`, with optional width/depth overrides.
-
-    `hidden`/`layers` set both networks; `color_hidden`/`color_layers` then set colour apart.
-    """
+def decoder_preset(name: str, geo_features: int = 15) -> DecoderConfig:
+    """The decoder variant `name` (widths and depths as the variant has them; a
+    `slamcore.config.choice.DecoderChoice` changes them)."""
     if name not in DECODER_PRESETS:
         raise ConfigError(
             f"unknown decoder '{name}' (valid: {', '.join(DECODER_PRESETS)})"
         )
-    cfg = dataclasses.replace(DECODER_PRESETS[name], geo_features=geo_features)
-    for key, value in (("hidden", hidden), ("layers", layers),
-                       ("color_hidden", color_hidden), ("color_layers", color_layers)):
-        if value is not None and value <= 0:
-            raise ConfigError(f"decoder --{key.replace('_', '-')} must be positive, got {value}")
-    if hidden is not None:
-        cfg = dataclasses.replace(cfg, sdf_hidden=hidden, color_hidden=hidden)
-    if layers is not None:
-        cfg = dataclasses.replace(cfg, sdf_layers=layers, color_layers=layers)
-    if color_hidden is not None:
-        cfg = dataclasses.replace(cfg, color_hidden=color_hidden)
-    if color_layers is not None:
-        cfg = dataclasses.replace(cfg, color_layers=color_layers)
-    return cfg
+    return dataclasses.replace(DECODER_PRESETS[name], geo_features=geo_features)
 
 
 def validate(cfg: SlamConfig) -> SlamConfig:

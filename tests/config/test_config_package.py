@@ -12,6 +12,7 @@ import pytest
 from slamcore.config import (
     DECODER_PRESETS,
     PRESETS,
+    DecoderChoice,
     SlamConfig,
     apply_overrides,
     build_config,
@@ -89,7 +90,7 @@ def test_unknown_preset_and_decoder() -> None:
     with pytest.raises(ConfigError, match="unknown preset 'nope'"):
         preset("nope")
     with pytest.raises(ConfigError, match="unknown decoder 'nope'"):
-        build_config("replica", decoder="nope")
+        build_config("replica", decoder=DecoderChoice("nope"))
 
 
 def test_decoder_variants() -> None:
@@ -97,12 +98,12 @@ def test_decoder_variants() -> None:
     assert (thesis.sdf_layers, thesis.color_layers, thesis.sdf_hidden) == (4, 4, 32)
     alt = decoder_preset("swish-selu-mish-alt")
     assert (alt.sdf_hidden, alt.sdf_layers, alt.color_layers) == (128, 5, 3)
-    cfg = build_config("tum", decoder="mish", hidden=64, layers=3)
+    cfg = build_config("tum", decoder=DecoderChoice("mish", hidden=64, layers=3))
     d = cfg.field.decoder
     assert (d.activation, d.sdf_hidden, d.color_hidden, d.sdf_layers) == ("mish", 64, 64, 3)
     assert cfg.field.truncation == 0.05  # the rest of the preset is kept
     with pytest.raises(ConfigError, match="--hidden must be positive"):
-        build_config(decoder="relu", hidden=0)
+        build_config(decoder=DecoderChoice("relu", hidden=0))
 
 
 def test_set_overrides_of_each_type() -> None:

@@ -8,6 +8,7 @@ import pytest
 import torch
 from torch import nn
 
+from slamcore.config.choice import DecoderChoice
 from slamcore.config.presets import DECODER_PRESETS, decoder_preset
 from slamcore.config.sections import DecoderConfig
 from slamcore.errors import ConfigError
@@ -90,7 +91,7 @@ def test_alt_preset_shape_and_overrides() -> None:
     cfg = decoder_preset("swish-selu-mish-alt")
     assert sdf_decoder(cfg, 80).widths == (80, 128, 128, 128, 128, 16)
     assert color_decoder(cfg, 48).widths == (63, 128, 128, 3)
-    cfg = decoder_preset("relu", hidden=64, layers=3, color_layers=1)
+    cfg = DecoderChoice("relu", hidden=64, layers=3, color_layers=1).resolve(DecoderConfig())
     assert sdf_decoder(cfg, 80).widths == (80, 64, 64, 16)
     assert color_decoder(cfg, 48).widths == (63, 3)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slamcore.config import build_config
+from slamcore.config import DecoderChoice, build_config, run_label
 from slamcore.formats.trajectory import read_tum
 from slamcore.workflows.progress import (
     FIRST_FRAME_STAGE,
@@ -17,7 +17,7 @@ from slamcore.workflows.progress import (
     REFINE_STAGE,
     ProgressEvent,
 )
-from slamcore.workflows.run.slam import SlamJob, default_run_dir, run_job, run_name
+from slamcore.workflows.run.slam import SlamJob, default_run_dir, run_job
 
 
 def _cfg(*extra: str):  # type: ignore[no-untyped-def]
@@ -94,10 +94,14 @@ def test_a_finished_run_is_left_alone_unless_forced(tiny_sequence: Path, tmp_pat
 
 
 def test_default_run_folder_names_preset_and_decoder(tiny_sequence: Path) -> None:
-    assert run_name(build_config("tiny")) == "tiny-relu"
-    assert run_name(build_config("quick", decoder="swish-selu-mish")) == "quick-swish-selu-mish"
-    assert run_name(build_config("quick", decoder="relu", hidden=64)) == "quick-relu-h64"
-    assert run_name(build_config("quick", decoder="relu", layers=3, color_hidden=16)) == \
+    def name(preset: str, choice: DecoderChoice | None = None) -> str:
+        cfg = build_config(preset, decoder=choice)
+        return run_label(cfg.field.decoder, preset=cfg.preset)
+
+    assert name("tiny") == "tiny-relu"
+    assert name("quick", DecoderChoice("swish-selu-mish")) == "quick-swish-selu-mish"
+    assert name("quick", DecoderChoice("relu", hidden=64)) == "quick-relu-h64"
+    assert name("quick", DecoderChoice("relu", layers=3, color_hidden=16)) == \
         "quick-relu-h32x16-l3"
-    path = default_run_dir(tiny_sequence, build_config("tiny", decoder="mish"))
+    path = default_run_dir(tiny_sequence, build_config("tiny", decoder=DecoderChoice("mish")))
     assert path == Path("slam-out") / tiny_sequence.name / "tiny-mish"

@@ -14,7 +14,7 @@ import torch
 
 import slamcore.utils.atomic as atomic
 from slamcore.checkpoint import tensor_bytes
-from slamcore.config import build_config
+from slamcore.config import DecoderChoice, build_config
 from slamcore.data.sequence import Sequence, format_timestamps
 from slamcore.errors import ConfigError, DataError, RunFolderError, SlamError
 from slamcore.eval.protocol import MeshOrigin, read_origin
@@ -89,7 +89,7 @@ def test_tracking_beats_constant_velocity(tiny_sequence: Path, tmp_path: Path) -
 def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path) -> None:
     # One thread: multi-threaded CPU kernels may reduce in another order after a resume
     # (measured: last-bit differences that tracking amplifies to ~1 mm over 10 frames).
-    cfg = _cfg(decoder="swish-selu-mish", overrides=["system.threads=1"])
+    cfg = _cfg(decoder=DecoderChoice("swish-selu-mish"), overrides=["system.threads=1"])
     full = run_job(SlamJob(tiny_sequence, tmp_path / "full", cfg, "slam"))
     part = tmp_path / "part"
     first = run_job(SlamJob(tiny_sequence, part, cfg, "slam", stop_after=7))
@@ -336,14 +336,14 @@ def test_resume_with_other_settings_is_refused_naming_them_or_recorded(
     assert manifest["resumes"][1]["at_frame"] == at
     assert manifest["config"]["tracking"]["iterations"] == 7
     with pytest.raises(ConfigError, match=r"field\.decoder\.sdf_hidden"):
-        run_job(SlamJob(tiny_sequence, run, _cfg(hidden=8), "slam", allow_changes=True))
+        run_job(SlamJob(tiny_sequence, run, _cfg(decoder=DecoderChoice(hidden=8)), "slam", allow_changes=True))
 
 
 def test_resume_refuses_another_decoder_or_sequence(tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     run_job(SlamJob(tiny_sequence, run, _cfg(), "slam", stop_after=2))
     with pytest.raises(ConfigError, match="different 'field'"):
-        run_job(SlamJob(tiny_sequence, run, _cfg(decoder="mish"), "slam"))
+        run_job(SlamJob(tiny_sequence, run, _cfg(decoder=DecoderChoice("mish")), "slam"))
     other = tmp_path / "other"
     shutil.copytree(tiny_sequence, other)
     meta = json.loads((other / "sequence.json").read_text())

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from slamcore.config import DecoderChoice
 from slamcore.errors import ConfigError, RunFolderError
 from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from slamcore.workflows.sweep import execute as sweep_exec
@@ -29,8 +30,9 @@ def _spec(seq: Path, out: Path, variants: str, **kw) -> SweepSpec:  # type: igno
 
 def test_parse_variants() -> None:
     assert parse_variants("relu:s3, swish-selu-mish-alt,swish-selu-mish:h64:l6:ch16:cl3") == (
-        Variant("relu", seeds=3), Variant("swish-selu-mish-alt"),
-        Variant("swish-selu-mish", hidden=64, layers=6, color_hidden=16, color_layers=3))
+        Variant(DecoderChoice("relu"), seeds=3), Variant(DecoderChoice("swish-selu-mish-alt")),
+        Variant(DecoderChoice("swish-selu-mish", hidden=64, layers=6, color_hidden=16,
+                              color_layers=3)))
 
 
 @pytest.mark.parametrize("text, message", [
@@ -73,7 +75,7 @@ def test_grid_takes_the_colour_flags(tiny_sequence: Path, tmp_path: Path) -> Non
     assert run.name == "swish-selu-mish-alt-h128-ch64-cl2-s0"
     assert (d.sdf_hidden, d.sdf_layers, d.color_hidden, d.color_layers) == (128, 5, 64, 2)
     with pytest.raises(ConfigError, match="--variants replaces --decoders"):
-        plan_sweep(replace(spec, variants=(Variant("relu"),)), threads=1)
+        plan_sweep(replace(spec, variants=(Variant(DecoderChoice("relu")),)), threads=1)
     with pytest.raises(ConfigError, match="--color-layers must be positive"):
         plan_sweep(replace(spec, color_layers=0), threads=1)
 
@@ -113,7 +115,8 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(failing) -> None:  # ty
 
 def test_report_of_a_partial_sweep_marks_what_is_missing(failing) -> None:  # type: ignore
     spec, _ = failing
-    more = replace(spec, variants=(Variant("relu", seeds=2), Variant("mish")))
+    more = replace(spec, variants=(Variant(DecoderChoice("relu"), seeds=2),
+                                   Variant(DecoderChoice("mish"))))
     report = report_sweep(more)  # runs nothing
     out = Path(spec.out)
     assert not (out / "relu-h32-s1").exists()
@@ -130,7 +133,7 @@ def test_report_of_a_partial_sweep_marks_what_is_missing(failing) -> None:  # ty
 def test_sweep_folder_with_other_settings_is_refused_by_key(failing) -> None:  # type: ignore
     spec, _ = failing
     # no run folder of this variant exists: sweep.json's recorded settings refuse it
-    other = replace(spec, variants=(Variant("tanh"),), eval_points=3000,
+    other = replace(spec, variants=(Variant(DecoderChoice("tanh")),), eval_points=3000,
                     overrides=(*spec.overrides, "mapping.iterations=7"))
     with pytest.raises(ConfigError, match=r"other settings: eval.samples, "
                                           r"mapping.iterations differ"):
@@ -139,7 +142,7 @@ def test_sweep_folder_with_other_settings_is_refused_by_key(failing) -> None:  #
     with pytest.raises(ConfigError, match="mapping.iterations"):
         report_sweep(other)
     # system.threads may change between a sweep and its resume
-    same = replace(spec, variants=(Variant("relu"),),
+    same = replace(spec, variants=(Variant(DecoderChoice("relu")),),
                    overrides=(*spec.overrides[:-2], "system.threads=2", spec.overrides[-1]))
     assert not run_sweep(same).failed
 
@@ -149,7 +152,7 @@ def test_sweep_folder_of_another_sequence_is_refused(failing, tmp_path: Path) ->
     other = prepare("synthetic", tmp_path / "seq", options=PrepareOptions(
         frames="4", resize="80x60", scene="warehouse", seed=1)).sequence_dir
     with pytest.raises(RunFolderError, match="made from another sequence"):
-        run_sweep(replace(spec, sequence=other, variants=(Variant("tanh"),)))
+        run_sweep(replace(spec, sequence=other, variants=(Variant(DecoderChoice("tanh")),)))
 
 
 def test_an_archived_study_resumes_elsewhere_without_rerunning(failing, tmp_path: Path
@@ -159,7 +162,7 @@ def test_an_archived_study_resumes_elsewhere_without_rerunning(failing, tmp_path
     assert archive.runs == ("relu-h32-s0",)  # the failed mish run is not archived
     kept = sorted(p.name for p in (tmp_path / "archive" / "relu-h32-s0").iterdir())
     assert kept == sorted(RESULT_FILES)  # no field, checkpoint or mesh
-    moved = replace(spec, out=tmp_path / "elsewhere", variants=(Variant("relu"),))
+    moved = replace(spec, out=tmp_path / "elsewhere", variants=(Variant(DecoderChoice("relu")),))
     assert restore_sweep(tmp_path / "archive", Path(moved.out)).runs == ("relu-h32-s0",)
 
     def must_not_run(job):  # type: ignore[no-untyped-def]
@@ -188,7 +191,7 @@ def test_a_sweep_made_before_the_save_interval_settings_existed_still_resumes(
         for key in ("checkpoint_every", "refine_checkpoint_s"):
             del data[section]["system"][key]
         path.write_text(json.dumps(data))
-    moved = replace(spec, out=old, variants=(Variant("relu"),))
+    moved = replace(spec, out=old, variants=(Variant(DecoderChoice("relu")),))
     assert [r.name for r in sweep_results(moved) if r.headline is not None] == ["relu-h32-s0"]
     other = replace(moved, overrides=(*spec.overrides, "mapping.iterations=7"))
     with pytest.raises(ConfigError, match="mapping.iterations"):

@@ -5,36 +5,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from slamcore.config import DECODER_PRESETS, PRESETS, SlamConfig
+from slamcore.config import SlamConfig, run_label
 from slamcore.errors import RunFolderError
 
 
 def default_run_dir(sequence: Path, cfg: SlamConfig | None = None) -> Path:
-    """./slam-out/<sequence name>/<preset>-<decoder>[-h<hidden>][-l<layers>] for a config,
-    so runs with other settings get their own folder (the sequence folder is often called
-    `sequence`: then its parent names it); ./slam-out/<sequence name>/run without one."""
+    """./slam-out/<sequence name>/<preset>-<decoder>[-h<hidden>][-l<layers>] for a config
+    (`run_label`'s "run" layout), so runs with other settings get their own folder (the
+    sequence folder is often called `sequence`: then its parent names it);
+    ./slam-out/<sequence name>/run without one."""
     name = sequence.resolve().name
     if name == "sequence":
         name = sequence.resolve().parent.name
-    return Path("slam-out") / name / (run_name(cfg) if cfg is not None else "run")
-
-
-def run_name(cfg: SlamConfig) -> str:
-    """<preset>-<decoder>, with -h<hidden>/-l<layers> where they differ from what the
-    preset with that decoder variant gives (the colour net's as x<colour> when it differs
-    from the SDF net's)."""
-    dec = cfg.field.decoder
-    name = f"{cfg.preset}-{dec.name}"
-    own = PRESETS[cfg.preset]().field.decoder if cfg.preset in PRESETS else None
-    ref = own if own is not None and own.name == dec.name else DECODER_PRESETS.get(dec.name)
-    pairs = (("h", dec.sdf_hidden, dec.color_hidden, ref.sdf_hidden if ref else None,
-              ref.color_hidden if ref else None),
-             ("l", dec.sdf_layers, dec.color_layers, ref.sdf_layers if ref else None,
-              ref.color_layers if ref else None))
-    for tag, sdf, color, ref_sdf, ref_color in pairs:
-        if (sdf, color) != (ref_sdf, ref_color):
-            name += f"-{tag}{sdf}" + (f"x{color}" if color != sdf else "")
-    return name
+    return Path("slam-out") / name / (run_label(cfg.field.decoder, preset=cfg.preset) if cfg is not None
+                                      else "run")
 
 
 def find_run_dir(sequence: Path) -> Path:

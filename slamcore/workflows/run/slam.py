@@ -53,7 +53,6 @@ from slamcore.workflows.run.observers import FrameObserver, Observers
 from slamcore.workflows.run.refine import RefineOutcome, discard, refine_job
 from slamcore.workflows.run.runs import default_run_dir as default_run_dir
 from slamcore.workflows.run.runs import find_run_dir as find_run_dir
-from slamcore.workflows.run.runs import run_name as run_name
 
 log = logging.getLogger(__name__)
 

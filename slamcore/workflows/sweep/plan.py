@@ -3,7 +3,7 @@ resolved config of every run. Pure: nothing here touches the disk or torch.
 
 A run is one (variant, seed) cell, in its own folder
 SWEEP_DIR/<decoder>-h<H>[-l<L>][-ch<H>][-cl<L>]-s<seed>/ (`-l`, `-ch`, `-cl` only when that
-width or depth is given explicitly). The variants are either the grid decoders x hidden x
+width or depth is given explicitly: `slamcore.config.run_label`'s "sweep" layout). The variants are either the grid decoders x hidden x
 layers (each with the sweep's --color-hidden/--color-layers and --seeds) or an explicit list
 (`--variants`, see `parse_variants`), each with its own overrides and seed count.
 """
@@ -15,7 +15,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from slamcore.config import DECODER_PRESETS, SlamConfig, build_config, config_changes
+from slamcore.config import (
+    DECODER_PRESETS,
+    DecoderChoice,
+    SlamConfig,
+    build_config,
+    config_changes,
+    run_label,
+)
+from slamcore.config.sections import DecoderConfig
 from slamcore.errors import ConfigError
 
 BACKENDS = ("local", "ray")
@@ -37,16 +45,11 @@ VARIANT_FIELDS = {"h": "hidden", "l": "layers", "ch": "color_hidden", "cl": "col
 
 @dataclass(frozen=True)
 class Variant:
-    """One row of a sweep: a decoder preset (`DECODER_PRESETS`), the width/depth it is run
-    at where that differs from the preset's own (None: the preset's), and how many seeds it
-    gets (None: the sweep's --seeds). `hidden`/`layers` set both networks, `color_*` then the
-    colour network apart (as `slam run`'s flags)."""
+    """One row of a sweep: a decoder choice (a `DECODER_PRESETS` name and the widths/depths
+    it is run at where they differ from the variant's own, as `slam run`'s flags) and how
+    many seeds it gets (None: the sweep's --seeds)."""
 
-    decoder: str
-    hidden: int | None = None
-    layers: int | None = None
-    color_hidden: int | None = None
-    color_layers: int | None = None
+    decoder: DecoderChoice
     seeds: int | None = None
 
 
@@ -65,22 +68,24 @@ def parse_variants(text: str) -> tuple[Variant, ...]:
                 raise ConfigError(f"--variants: '{part}' in '{item}' is not one of "
                                   + ", ".join(f"{k}N ({v})" for k, v in VARIANT_FIELDS.items()))
             values[VARIANT_FIELDS[key]] = int(part[len(key):])
-        variants.append(Variant(name, **values))
+        seeds = values.pop("seeds", None)
+        variants.append(Variant(DecoderChoice(name, **values), seeds))
     check_variants(tuple(variants))
     return tuple(variants)
 
 
 def check_variants(variants: tuple[Variant, ...]) -> None:
-    unknown = [v.decoder for v in variants if v.decoder not in DECODER_PRESETS]
+    unknown = [v.decoder.name for v in variants if v.decoder.name not in DECODER_PRESETS]
     if unknown:
         raise ConfigError(f"--variants: unknown decoder '{unknown[0]}' "
                           f"(valid: {', '.join(DECODER_PRESETS)})")
     for v in variants:
+        values = {**dataclasses.asdict(v.decoder), "seeds": v.seeds}
         for what in ("hidden", "layers", "color_hidden", "color_layers", "seeds"):
-            value = getattr(v, what)
+            value = values[what]
             if value is not None and value <= 0:
-                raise ConfigError(f"--variants: {what} of '{v.decoder}' must be positive, "
-                                  f"got {value}")
+                raise ConfigError(f"--variants: {what} of '{v.decoder.name}' must be "
+                                  f"positive, got {value}")
 
 
 @dataclass(frozen=True)
@@ -112,39 +117,51 @@ class SweepSpec:
         """The variants to run, in order: the explicit list, or the grid's cells."""
         if self.variants:
             return self.variants
-        return tuple(Variant(d, h, lay, self.color_hidden, self.color_layers)
+        return tuple(Variant(DecoderChoice(d, h, lay, self.color_hidden, self.color_layers))
                      for d in self.decoders for h in self.hidden or (None,)
                      for lay in self.layers or (None,))
 
 
 @dataclass(frozen=True)
 class SweepRun:
-    """One cell of the grid with its resolved config. `hidden` is the resolved SDF width;
-    `layers`, `color_hidden`, `color_layers` the explicit values (None: the preset's, then
-    not part of the name)."""
+    """One cell of the grid: its decoder choice, seed and resolved config. `hidden` is the
+    resolved SDF width; `layers` the explicit depth (None: the variant's, then not part of
+    the name)."""
 
-    decoder: str
-    hidden: int
-    layers: int | None
+    choice: DecoderChoice
     seed: int
     cfg: SlamConfig = field(repr=False)
     run_dir: Path
-    color_hidden: int | None = None
-    color_layers: int | None = None
+
+    @property
+    def decoder(self) -> str:
+        return self.choice.name or self.cfg.field.decoder.name
+
+    @property
+    def hidden(self) -> int:
+        return self.cfg.field.decoder.sdf_hidden
+
+    @property
+    def layers(self) -> int | None:
+        return self.choice.layers
 
     @property
     def variant(self) -> str:
         """The run's name without its seed: the report's row label."""
-        name = f"{self.decoder}-h{self.hidden}"
-        for tag, value in (("l", self.layers), ("ch", self.color_hidden),
-                           ("cl", self.color_layers)):
-            if value is not None:
-                name += f"-{tag}{value}"
-        return name
+        return self.label(self.decoder)
 
     @property
     def name(self) -> str:
-        return f"{self.variant}-s{self.seed}"
+        return run_label(self._decoder(self.decoder), "sweep", choice=self.choice,
+                         seed=self.seed)
+
+    def label(self, decoder: str) -> str:
+        """The row label of this cell's widths and depths with the variant `decoder` (the
+        baseline's row beside a run's: `label(BASELINE)`)."""
+        return run_label(self._decoder(decoder), "sweep", choice=self.choice)
+
+    def _decoder(self, name: str) -> DecoderConfig:
+        return dataclasses.replace(self.cfg.field.decoder, name=name)
 
 
 def parse_names(text: str, option: str, valid: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -226,9 +243,8 @@ def run_config(spec: SweepSpec, variant: Variant | None, seed: int, threads: int
         overrides.append(f"eval.samples={spec.eval_points}")
     if spec.eval_views is not None:
         overrides.append(f"eval.n_views={spec.eval_views}")
-    v = variant or Variant("")
     return build_config(spec.preset, None, overrides + list(spec.overrides),
-                        v.decoder or None, v.hidden, v.layers, v.color_hidden, v.color_layers)
+                        variant.decoder if variant is not None else None)
 
 
 def settings_config(spec: SweepSpec) -> SlamConfig:
@@ -245,9 +261,7 @@ def plan_sweep(spec: SweepSpec, threads: int) -> list[SweepRun]:
     runs = []
     for v in spec.grid():
         for seed in range(v.seeds or spec.seeds):
-            cfg = run_config(spec, v, seed, threads)
-            run = SweepRun(v.decoder, cfg.field.decoder.sdf_hidden, v.layers, seed, cfg, Path(),
-                           v.color_hidden, v.color_layers)
+            run = SweepRun(v.decoder, seed, run_config(spec, v, seed, threads), Path())
             runs.append(dataclasses.replace(run, run_dir=Path(spec.out) / run.name))
     names = [r.name for r in runs]
     if len(set(names)) != len(names):

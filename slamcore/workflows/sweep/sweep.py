@@ -3,7 +3,7 @@ is run (`slam run`), meshed and evaluated in its own run folder under SWEEP_DIR,
 thesis' table and charts are written (sweep_report).
 
 SWEEP_DIR holds sweep.json (the grid, the code version, each run's status), one folder per
-run (sweep_plan.SweepRun.name), report.md, report.csv and eval's comparison files.
+run (plan.SweepRun.name), report.md, report.csv and eval's comparison files.
 
 Resuming: a run whose metrics.json exists is skipped; a partly run folder is resumed by
 `run_job` (from its last checkpoint), a finished one without mesh or metrics only gets the
@@ -34,7 +34,7 @@ from pathlib import Path
 
 from slamcore import __version__
 from slamcore.checkpoint import Manifest, RunFolder
-from slamcore.config import to_dict
+from slamcore.config import DecoderChoice, to_dict
 from slamcore.data.sequence import Sequence
 from slamcore.errors import ConfigError, RunFolderError
 from slamcore.eval.report import read_headline
@@ -255,9 +255,9 @@ def _baseline_label(spec: SweepSpec, run: SweepRun) -> str:
     """The row a run is compared against: `relu` of the same width and depth in a grid;
     `relu` at its own width and depth (Co-SLAM's decoder) in an explicit variant list."""
     if not spec.variants:
-        return dataclasses.replace(run, decoder=BASELINE).variant
-    cfg = run_config(spec, Variant(BASELINE), 0, 0)
-    return SweepRun(BASELINE, cfg.field.decoder.sdf_hidden, None, 0, cfg, Path()).variant
+        return run.label(BASELINE)
+    baseline = DecoderChoice(BASELINE)
+    return SweepRun(baseline, 0, run_config(spec, Variant(baseline), 0, 0), Path()).variant
 
 
 def _seeds_text(spec: SweepSpec) -> str:
