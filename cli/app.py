@@ -1,4 +1,5 @@
-"""The Typer application `slam`. Each stage lives in its own module and registers itself."""
+"""The Typer application `slam`: the commands, each a module-level function of its module
+(cli/prepare.py, stages.py, evaluate.py, sweep.py, export.py, render.py), registered here."""
 
 from __future__ import annotations
 
@@ -34,12 +35,16 @@ def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug log
     set_debug(debug)
 
 
-prepare.register(app)
-stages.register(app)
-evaluate.register(app)
-sweep.register(app)
-export.register(app)
-render.register(app)
+app.command("prepare", help=prepare.HELP)(prepare.prepare_cmd)
+app.command("run")(stages.run_cmd)
+app.command("map")(stages.map_cmd)
+app.command("track")(stages.track_cmd)
+app.command("mesh")(stages.mesh_cmd)
+app.command("demo")(stages.demo_cmd)
+app.command("eval", help=evaluate.HELP)(evaluate.eval_cmd)
+app.command("sweep")(sweep.sweep_cmd)
+app.command("export")(export.export_cmd)
+app.command("render")(render.render_cmd)
 
 
 def main() -> None:

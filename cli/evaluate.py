@@ -11,6 +11,7 @@ import typer
 from rich.markdown import Markdown
 
 from cli.common import out, print_written, user_errors
+from cli.options import EVAL_CULL, PROTOCOL
 from cli.progress import Display, progress_bar
 from slamcore.config import EvalConfig
 from slamcore.errors import EvaluationError
@@ -21,6 +22,8 @@ if TYPE_CHECKING:  # the workflows import torch and Open3D: only inside the comm
 
 DEFAULT_OUT = Path("slam-out")
 _DEFAULTS = EvalConfig()
+HELP = ("Evaluate a run folder, or a mesh and/or trajectory against ground truth; --compare "
+        "tabulates several runs.")
 
 
 def _config(cull: str | None, points: int | None, views: int | None,
@@ -61,65 +64,58 @@ def _files(target: Path | None, gt: Path | None, traj: Path | None,
                           metrics_path=metrics, label=stem, hints=hints, progress=progress)
 
 
-def register(app: typer.Typer) -> None:
-    @app.command("eval", help="Evaluate a run folder, or a mesh and/or trajectory against "
-                              "ground truth; --compare tabulates several runs.")
-    @user_errors
-    def eval_cmd(
-        targets: list[Path] | None = typer.Argument(
-            None, help="RUN folder or MESH.ply; with --compare, several RUN folders."),
-        gt: Path | None = typer.Option(None, "--gt", help="Ground-truth mesh (PLY)."),
-        traj: Path | None = typer.Option(None, "--traj", help="Estimated trajectory (TUM)."),
-        gt_traj: Path | None = typer.Option(None, "--gt-traj", help="Ground truth (TUM)."),
-        output: Path | None = typer.Option(
-            None, "-o", "--output", help="metrics.json path (with --compare: a folder)."),
-        compare: bool = typer.Option(False, "--compare", help="Compare the given runs."),
-        sequence: Path | None = typer.Option(
-            None, "--sequence", help="Prepared sequence whose cameras cull the meshes."),
-        cull: str | None = typer.Option(
-            None, "--cull", help="none | frustum | occlusion (frustum + occlusion, as Co-SLAM) "
-            f"[default: {_DEFAULTS.cull}]."),
-        points: int | None = typer.Option(
-            None, "--points", help=f"Points per mesh [default: {_DEFAULTS.samples}]."),
-        views: int | None = typer.Option(
-            None, "--views", help=f"Depth L1 views, 0: skip [default: {_DEFAULTS.n_views}]."),
-        seed: int | None = typer.Option(
-            None, "--seed", help=f"Sampling seed [default: {_DEFAULTS.seed}]."),
-        icp: bool = typer.Option(False, "--icp", help="ICP pre-alignment of the mesh."),
-        protocol: str | None = typer.Option(
-            None, "--protocol", help="own | coslam (Co-SLAM's evaluation; default eval.protocol: "
-                                     "own)."),
-        virtual_cameras: Path | None = typer.Option(
-            None, "--virtual-cameras", help="coslam: folder of 4x4 c2w .txt files adding "
-                                            "culling views."),
-        sets: list[str] | None = typer.Option(
-            None, "--set", help="eval.KEY=VALUE override (repeatable)."),
-        view_frames: int | None = typer.Option(
-            None, "--view-frames", help="Frames per split rendered for PSNR/SSIM, evenly "
-            f"spread (0: skip) [default: {_DEFAULTS.view_frames}]."),
-        view_stride: int | None = typer.Option(
-            None, "--view-stride", help="Pixel stride of the rendered views (default 4)."),
-    ) -> None:
-        from slamcore.workflows.evaluate.evaluate import compare_runs, evaluate_run
+@user_errors
+def eval_cmd(
+    targets: list[Path] | None = typer.Argument(
+        None, help="RUN folder or MESH.ply; with --compare, several RUN folders."),
+    gt: Path | None = typer.Option(None, "--gt", help="Ground-truth mesh (PLY)."),
+    traj: Path | None = typer.Option(None, "--traj", help="Estimated trajectory (TUM)."),
+    gt_traj: Path | None = typer.Option(None, "--gt-traj", help="Ground truth (TUM)."),
+    output: Path | None = typer.Option(
+        None, "-o", "--output", help="metrics.json path (with --compare: a folder)."),
+    compare: bool = typer.Option(False, "--compare", help="Compare the given runs."),
+    sequence: Path | None = typer.Option(
+        None, "--sequence", help="Prepared sequence whose cameras cull the meshes."),
+    cull: str | None = EVAL_CULL,
+    points: int | None = typer.Option(
+        None, "--points", help=f"Points per mesh [default: {_DEFAULTS.samples}]."),
+    views: int | None = typer.Option(
+        None, "--views", help=f"Depth L1 views, 0: skip [default: {_DEFAULTS.n_views}]."),
+    seed: int | None = typer.Option(
+        None, "--seed", help=f"Sampling seed [default: {_DEFAULTS.seed}]."),
+    icp: bool = typer.Option(False, "--icp", help="ICP pre-alignment of the mesh."),
+    protocol: str | None = PROTOCOL,
+    virtual_cameras: Path | None = typer.Option(
+        None, "--virtual-cameras", help="coslam: folder of 4x4 c2w .txt files adding "
+                                        "culling views."),
+    sets: list[str] | None = typer.Option(
+        None, "--set", help="eval.KEY=VALUE override (repeatable)."),
+    view_frames: int | None = typer.Option(
+        None, "--view-frames", help="Frames per split rendered for PSNR/SSIM, evenly "
+        f"spread (0: skip) [default: {_DEFAULTS.view_frames}]."),
+    view_stride: int | None = typer.Option(
+        None, "--view-stride", help="Pixel stride of the rendered views (default 4)."),
+) -> None:
+    from slamcore.workflows.evaluate.evaluate import compare_runs, evaluate_run
 
-        cfg = _config(cull, points, views, seed, icp, protocol, sets, virtual_cameras,
-                      view_frames, view_stride)
-        paths = list(targets or [])
-        if compare:
-            if len(paths) < 1:
-                raise EvaluationError("--compare needs run folders: slam eval --compare RUN1 RUN2")
-            result = compare_runs(paths, output or DEFAULT_OUT / "compare", cfg)
-            out.print(Markdown(result.table))
-            print_written(list(result.written))
-            return
-        if len(paths) > 1:
-            raise EvaluationError("give one RUN or MESH.ply (several runs need --compare)")
-        target = paths[0] if paths else None
-        with progress_bar() as bar:
-            display = Display(bar, "eval")
-            if target is not None and target.is_dir():
-                report = evaluate_run(target, cfg, metrics_path=output, progress=display)
-            else:
-                report = _files(target, gt, traj, gt_traj, output, sequence, cfg, display)
-        out.print(Markdown(report.table))
-        print_written(list(report.written))
+    cfg = _config(cull, points, views, seed, icp, protocol, sets, virtual_cameras,
+                  view_frames, view_stride)
+    paths = list(targets or [])
+    if compare:
+        if len(paths) < 1:
+            raise EvaluationError("--compare needs run folders: slam eval --compare RUN1 RUN2")
+        result = compare_runs(paths, output or DEFAULT_OUT / "compare", cfg)
+        out.print(Markdown(result.table))
+        print_written(list(result.written))
+        return
+    if len(paths) > 1:
+        raise EvaluationError("give one RUN or MESH.ply (several runs need --compare)")
+    target = paths[0] if paths else None
+    with progress_bar() as bar:
+        display = Display(bar, "eval")
+        if target is not None and target.is_dir():
+            report = evaluate_run(target, cfg, metrics_path=output, progress=display)
+        else:
+            report = _files(target, gt, traj, gt_traj, output, sequence, cfg, display)
+    out.print(Markdown(report.table))
+    print_written(list(report.written))

@@ -110,77 +110,75 @@ def _list_topics(source: str) -> None:
         out.print(literal(f"{t.name}  {t.msgtype}  {t.count}"), highlight=False, soft_wrap=True)
 
 
-def register(app: typer.Typer) -> None:
-    @app.command("prepare", help=HELP)
-    @user_errors
-    def prepare_cmd(
-        source: str = typer.Argument(..., help="Dataset folder, 'synthetic', or a mesh .ply."),
-        output: Path = typer.Option(None, "-o", "--out",
-                                    help="Sequence folder (default: ./slam-out/<name>/sequence)."),
-        kind: Kind = typer.Option(None, "--kind", help="Dataset kind (default: detected)."),
-        frames: str = typer.Option(None, "--frames", callback=_checked("parse_frame_range"),
-                                   help="START:STOP:STEP of the source frames; synthetic: N."),
-        resize: str = typer.Option(None, "--resize", callback=_checked("parse_size"),
-                                   help="Output size WxH (intrinsics scaled)."),
-        crop: str = typer.Option(None, "--crop", callback=_checked("parse_crop"),
-                                 help="Crop N or L,T,R,B pixels before resizing."),
-        denoise: Denoise = typer.Option(Denoise.none, "--denoise", help="Depth denoising."),
-        noise: bool = typer.Option(False, "--noise", help="Add realistic depth/colour noise."),
-        seed: int = typer.Option(0, "--seed", help="Seed of --noise and of the generator."),
-        depth_min: float = typer.Option(0.0, "--depth-min", help="Drop depth nearer (m)."),
-        depth_max: float = typer.Option(0.0, "--depth-max", help="Drop depth farther (m; 0: no limit)."),
-        border: int = typer.Option(0, "--border", help="Mask depth within N px of the edge."),
-        mask_invalid: bool = typer.Option(True, "--mask-invalid/--no-mask-invalid",
-                                          help="Set NaN/negative depth to 0 (invalid)."),
-        flying_pixels: bool = typer.Option(False, "--flying-pixels",
-                                           help="Remove flying pixels at depth edges."),
-        flying_threshold: float = typer.Option(0.05, "--flying-threshold",
-                                               help="Relative depth jump of a flying pixel."),
-        normalize_color: bool = typer.Option(False, "--normalize-color",
-                                             help="Per-sequence exposure/white-balance gains."),
-        bounds: str = typer.Option(None, "--bounds", callback=_checked("parse_bounds"),
-                                   help="Scene bounds XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX (m)."),
-        bounds_padding: float = typer.Option(0.1, "--bounds-padding",
-                                             help="Padding of estimated bounds (m)."),
-        fx: float = typer.Option(None, "--fx", help="Focal length x (px)."),
-        fy: float = typer.Option(None, "--fy", help="Focal length y (px)."),
-        cx: float = typer.Option(None, "--cx", help="Principal point x (px)."),
-        cy: float = typer.Option(None, "--cy", help="Principal point y (px)."),
-        depth_scale: float = typer.Option(None, "--depth-scale", help="Depth PNG units per metre."),
-        traj: Path = typer.Option(None, "--trajectory", "--traj",
-                                  help="render: the camera path (traj.txt, TUM, 4x4 pose files); "
-                                  "folder kind: TUM trajectory, one pose a frame."),
-        size: str = typer.Option(None, "--size", callback=_checked("parse_size", "--size"),
-                                 help="render: image size WxH [default: 1200x680]."),
-        tum_camera: TumCamera = typer.Option(None, "--tum-camera", help="TUM sensor (default: from the name)."),
-        undistort: bool = typer.Option(True, "--undistort/--no-undistort",
-                                       help="Undistort colour (TUM fr1/fr2)."),
-        scene: str = typer.Option(None, "--scene", help="synthetic: scene name."),
-        rgb_topic: str = typer.Option(None, "--rgb-topic", help="ROS bag: colour image topic."),
-        depth_topic: str = typer.Option(None, "--depth-topic", help="ROS bag: depth image topic."),
-        info_topic: str = typer.Option(None, "--info-topic", help="ROS bag: CameraInfo topic."),
-        pose_topic: str = typer.Option(None, "--pose-topic",
-                                       help="ROS bag: Odometry / PoseStamped / tf topic."),
-        list_topics: bool = typer.Option(False, "--list",
-                                         help="ROS bag: print its topics, types and counts."),
-    ) -> None:
-        from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
+@user_errors
+def prepare_cmd(
+    source: str = typer.Argument(..., help="Dataset folder, 'synthetic', or a mesh .ply."),
+    output: Path = typer.Option(None, "-o", "--out",
+                                help="Sequence folder (default: ./slam-out/<name>/sequence)."),
+    kind: Kind = typer.Option(None, "--kind", help="Dataset kind (default: detected)."),
+    frames: str = typer.Option(None, "--frames", callback=_checked("parse_frame_range"),
+                               help="START:STOP:STEP of the source frames; synthetic: N."),
+    resize: str = typer.Option(None, "--resize", callback=_checked("parse_size"),
+                               help="Output size WxH (intrinsics scaled)."),
+    crop: str = typer.Option(None, "--crop", callback=_checked("parse_crop"),
+                             help="Crop N or L,T,R,B pixels before resizing."),
+    denoise: Denoise = typer.Option(Denoise.none, "--denoise", help="Depth denoising."),
+    noise: bool = typer.Option(False, "--noise", help="Add realistic depth/colour noise."),
+    seed: int = typer.Option(0, "--seed", help="Seed of --noise and of the generator."),
+    depth_min: float = typer.Option(0.0, "--depth-min", help="Drop depth nearer (m)."),
+    depth_max: float = typer.Option(0.0, "--depth-max", help="Drop depth farther (m; 0: no limit)."),
+    border: int = typer.Option(0, "--border", help="Mask depth within N px of the edge."),
+    mask_invalid: bool = typer.Option(True, "--mask-invalid/--no-mask-invalid",
+                                      help="Set NaN/negative depth to 0 (invalid)."),
+    flying_pixels: bool = typer.Option(False, "--flying-pixels",
+                                       help="Remove flying pixels at depth edges."),
+    flying_threshold: float = typer.Option(0.05, "--flying-threshold",
+                                           help="Relative depth jump of a flying pixel."),
+    normalize_color: bool = typer.Option(False, "--normalize-color",
+                                         help="Per-sequence exposure/white-balance gains."),
+    bounds: str = typer.Option(None, "--bounds", callback=_checked("parse_bounds"),
+                               help="Scene bounds XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX (m)."),
+    bounds_padding: float = typer.Option(0.1, "--bounds-padding",
+                                         help="Padding of estimated bounds (m)."),
+    fx: float = typer.Option(None, "--fx", help="Focal length x (px)."),
+    fy: float = typer.Option(None, "--fy", help="Focal length y (px)."),
+    cx: float = typer.Option(None, "--cx", help="Principal point x (px)."),
+    cy: float = typer.Option(None, "--cy", help="Principal point y (px)."),
+    depth_scale: float = typer.Option(None, "--depth-scale", help="Depth PNG units per metre."),
+    traj: Path = typer.Option(None, "--trajectory", "--traj",
+                              help="render: the camera path (traj.txt, TUM, 4x4 pose files); "
+                              "folder kind: TUM trajectory, one pose a frame."),
+    size: str = typer.Option(None, "--size", callback=_checked("parse_size", "--size"),
+                             help="render: image size WxH [default: 1200x680]."),
+    tum_camera: TumCamera = typer.Option(None, "--tum-camera", help="TUM sensor (default: from the name)."),
+    undistort: bool = typer.Option(True, "--undistort/--no-undistort",
+                                   help="Undistort colour (TUM fr1/fr2)."),
+    scene: str = typer.Option(None, "--scene", help="synthetic: scene name."),
+    rgb_topic: str = typer.Option(None, "--rgb-topic", help="ROS bag: colour image topic."),
+    depth_topic: str = typer.Option(None, "--depth-topic", help="ROS bag: depth image topic."),
+    info_topic: str = typer.Option(None, "--info-topic", help="ROS bag: CameraInfo topic."),
+    pose_topic: str = typer.Option(None, "--pose-topic",
+                                   help="ROS bag: Odometry / PoseStamped / tf topic."),
+    list_topics: bool = typer.Option(False, "--list",
+                                     help="ROS bag: print its topics, types and counts."),
+) -> None:
+    from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
-        if list_topics:
-            _list_topics(source)
-            return
-        options = PrepareOptions(
-            frames=frames, resize=resize, crop=crop, depth_min=depth_min, depth_max=depth_max,
-            border=border, mask_invalid=mask_invalid, denoise=denoise.value,
-            flying_pixels=flying_pixels, flying_threshold=flying_threshold,
-            color_normalization=normalize_color, noise=noise, seed=seed, bounds=bounds,
-            bounds_padding=bounds_padding, fx=fx, fy=fy, cx=cx, cy=cy, depth_scale=depth_scale,
-            trajectory=traj, tum_camera=tum_camera.value if tum_camera else None,
-            undistort=undistort, scene=scene, size=size, rgb_topic=rgb_topic,
-            depth_topic=depth_topic, info_topic=info_topic, pose_topic=pose_topic)
-        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TimeRemainingColumn())
-        with Progress(*columns, console=console, transient=True) as bar:
-            result = prepare(source, output, kind.value if kind else None, options, _Bar(bar))
-        print_written(result.written)
-        _summary(result)
+    if list_topics:
+        _list_topics(source)
+        return
+    options = PrepareOptions(
+        frames=frames, resize=resize, crop=crop, depth_min=depth_min, depth_max=depth_max,
+        border=border, mask_invalid=mask_invalid, denoise=denoise.value,
+        flying_pixels=flying_pixels, flying_threshold=flying_threshold,
+        color_normalization=normalize_color, noise=noise, seed=seed, bounds=bounds,
+        bounds_padding=bounds_padding, fx=fx, fy=fy, cx=cx, cy=cy, depth_scale=depth_scale,
+        trajectory=traj, tum_camera=tum_camera.value if tum_camera else None,
+        undistort=undistort, scene=scene, size=size, rgb_topic=rgb_topic,
+        depth_topic=depth_topic, info_topic=info_topic, pose_topic=pose_topic)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        result = prepare(source, output, kind.value if kind else None, options, _Bar(bar))
+    print_written(result.written)
+    _summary(result)

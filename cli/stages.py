@@ -9,40 +9,30 @@ from typing import TYPE_CHECKING
 import typer
 
 from cli.common import console, literal, out, print_written, user_errors
-from cli.progress import Display, StopRequest, progress_bar, stop_on_interrupt
-from slamcore.config import (
-    DECODER_PRESETS,
-    PRESETS,
-    DecoderChoice,
-    MeshConfig,
-    SlamConfig,
-    build_config,
+from cli.options import (
+    ALLOW_CHANGES,
+    COLOR_HIDDEN,
+    COLOR_LAYERS,
+    CONFIG,
+    DECODER,
+    DEVICE,
+    EXTRACT,
+    FORCE,
+    HIDDEN,
+    LAYERS,
+    MESH_CULL,
+    PRESET,
+    RUN,
+    RUN_OUT,
+    SEED,
+    SEQUENCE,
+    SETS,
 )
+from cli.progress import Display, StopRequest, progress_bar, stop_on_interrupt
+from slamcore.config import DecoderChoice, MeshConfig, SlamConfig, build_config
 
 if TYPE_CHECKING:  # the workflows import torch: only inside the commands (fast --help)
     from slamcore.workflows.run.slam import SlamJob, SlamSummary
-
-SEQUENCE = typer.Argument(None, help="Prepared sequence folder (default: bundled sample_data/).")
-RUN_OUT = typer.Option(None, "-o", "--out", help="Run folder (default: ./slam-out/<sequence "
-                       "name>/<preset>-<decoder>, e.g. slam-out/sample_data/quick-relu).")
-PRESET = typer.Option(None, "--preset", help=f"{', '.join(PRESETS)} (default: from the "
-                      "sequence's source format; the README's preset table gives each "
-                      "one's cost per frame).")
-DECODER = typer.Option(None, "--decoder", help=f"Decoder variant: {', '.join(DECODER_PRESETS)} "
-                       "(default: the preset's, relu).")
-FORCE = typer.Option(False, "--force", help="Run a finished run folder again from its first "
-                     "frame (without it, a finished run is reported and left as it is).")
-HIDDEN = typer.Option(None, "--hidden", help="Hidden width of both decoders.")
-LAYERS = typer.Option(None, "--layers", help="Linear layers of both decoders.")
-COLOR_HIDDEN = typer.Option(None, "--color-hidden", help="Hidden width of the colour decoder.")
-COLOR_LAYERS = typer.Option(None, "--color-layers", help="Linear layers of the colour decoder.")
-DEVICE = typer.Option("auto", "--device", help="auto|cpu|cuda.")
-SEED = typer.Option(None, "--seed", help="Random seed (system.seed).")
-SETS = typer.Option(None, "--set", help="Override a config key: --set tracking.iterations=5.")
-CONFIG = typer.Option(None, "--config", help="TOML file of config overrides.")
-ALLOW_CHANGES = typer.Option(False, "--allow-changes", help="Resume a run folder with settings "
-                             "other than its own (not field.*); recorded in manifest.json.")
-
 
 def _config(sequence: Path, preset: str | None, decoder: DecoderChoice, device: str,
             seed: int | None, sets: list[str] | None, config: Path | None) -> SlamConfig:
@@ -159,131 +149,122 @@ def _report(summary: SlamSummary) -> None:
                   highlight=False)
 
 
-def register(app: typer.Typer) -> None:
-    @app.command("run")
-    @user_errors
-    def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PRESET,
-                decoder: str = DECODER, hidden: int = HIDDEN, layers: int = LAYERS,
-                color_hidden: int = COLOR_HIDDEN, color_layers: int = COLOR_LAYERS,
-                device: str = DEVICE, seed: int = SEED, sets: list[str] = SETS,
-                config: Path = CONFIG, allow_changes: bool = ALLOW_CHANGES,
-                realtime: bool = typer.Option(False, "--realtime", help="Live-rate mode: "
-                                              "frames at their timestamps, late ones dropped "
-                                              "(preset `realtime`, or `realtime-tum` for "
-                                              "TUM frames, unless --preset is given)."),
-                offline: bool = typer.Option(False, "--offline", help="With --realtime: "
-                                             "every frame, as fast as possible (throughput)."),
-                force: bool = FORCE,
-                viewer: str = typer.Option(None, "--viewer", help="rerun (live viewer) or "
-                                           "rerun:FILE.rrd (save the stream; needs the "
-                                           "rerun-sdk extra).")) -> None:
-        """Track and map a prepared sequence (resumes an unfinished run folder; Ctrl-C
-        stops after the current frame and saves)."""
-        from slamcore.workflows.run.inputs import (
-            default_sequence,
-            open_inputs,
-            suggest_realtime_preset,
-        )
-        from slamcore.workflows.run.runs import default_run_dir
+@user_errors
+def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PRESET,
+            decoder: str = DECODER, hidden: int = HIDDEN, layers: int = LAYERS,
+            color_hidden: int = COLOR_HIDDEN, color_layers: int = COLOR_LAYERS,
+            device: str = DEVICE, seed: int = SEED, sets: list[str] = SETS,
+            config: Path = CONFIG, allow_changes: bool = ALLOW_CHANGES,
+            realtime: bool = typer.Option(False, "--realtime", help="Live-rate mode: "
+                                          "frames at their timestamps, late ones dropped "
+                                          "(preset `realtime`, or `realtime-tum` for "
+                                          "TUM frames, unless --preset is given)."),
+            offline: bool = typer.Option(False, "--offline", help="With --realtime: "
+                                         "every frame, as fast as possible (throughput)."),
+            force: bool = FORCE,
+            viewer: str = typer.Option(None, "--viewer", help="rerun (live viewer) or "
+                                       "rerun:FILE.rrd (save the stream; needs the "
+                                       "rerun-sdk extra).")) -> None:
+    """Track and map a prepared sequence (resumes an unfinished run folder; Ctrl-C
+    stops after the current frame and saves)."""
+    from slamcore.workflows.run.inputs import (
+        default_sequence,
+        open_inputs,
+        suggest_realtime_preset,
+    )
+    from slamcore.workflows.run.runs import default_run_dir
 
-        seq = sequence or default_sequence()
-        if offline and not realtime:
-            raise typer.BadParameter("--offline needs --realtime")
-        live = ["realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
-        choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
-        cfg = _config(seq, preset or (suggest_realtime_preset(seq) if realtime else None),
-                      choice, device, seed, (live if realtime else []) + list(sets or []),
-                      config)
-        open_inputs(seq, cfg)  # bad input is answered before torch loads
-        from slamcore.workflows.run.slam import SlamJob
+    seq = sequence or default_sequence()
+    if offline and not realtime:
+        raise typer.BadParameter("--offline needs --realtime")
+    live = ["realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
+    choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
+    cfg = _config(seq, preset or (suggest_realtime_preset(seq) if realtime else None),
+                  choice, device, seed, (live if realtime else []) + list(sets or []),
+                  config)
+    open_inputs(seq, cfg)  # bad input is answered before torch loads
+    from slamcore.workflows.run.slam import SlamJob
 
-        job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "slam", force=force,
-                      allow_changes=allow_changes)
-        _drive(job, "run", viewer)
+    job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "slam", force=force,
+                  allow_changes=allow_changes)
+    _drive(job, "run", viewer)
 
-    @app.command("map")
-    @user_errors
-    def map_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT,
-                poses: str = typer.Option("gt", "--poses", help="gt or a RUN folder."),
-                preset: str = PRESET, decoder: str = DECODER, hidden: int = HIDDEN,
-                layers: int = LAYERS, color_hidden: int = COLOR_HIDDEN,
-                color_layers: int = COLOR_LAYERS, device: str = DEVICE, seed: int = SEED,
-                sets: list[str] = SETS, config: Path = CONFIG, force: bool = FORCE,
-                allow_changes: bool = ALLOW_CHANGES) -> None:
-        """Fit the field with known poses (ground truth, or an earlier run's estimate)."""
-        from slamcore.workflows.run.inputs import default_sequence, open_inputs
-        from slamcore.workflows.run.runs import default_run_dir
 
-        seq = sequence or default_sequence()
-        choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
-        cfg = _config(seq, preset, choice, device, seed, sets, config)
-        open_inputs(seq, cfg)  # bad input is answered before torch loads
-        from slamcore.workflows.run.slam import SlamJob
+@user_errors
+def map_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT,
+            poses: str = typer.Option("gt", "--poses", help="gt or a RUN folder."),
+            preset: str = PRESET, decoder: str = DECODER, hidden: int = HIDDEN,
+            layers: int = LAYERS, color_hidden: int = COLOR_HIDDEN,
+            color_layers: int = COLOR_LAYERS, device: str = DEVICE, seed: int = SEED,
+            sets: list[str] = SETS, config: Path = CONFIG, force: bool = FORCE,
+            allow_changes: bool = ALLOW_CHANGES) -> None:
+    """Fit the field with known poses (ground truth, or an earlier run's estimate)."""
+    from slamcore.workflows.run.inputs import default_sequence, open_inputs
+    from slamcore.workflows.run.runs import default_run_dir
 
-        job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "map", poses=poses,
-                      force=force, allow_changes=allow_changes)
-        _drive(job, "map")
+    seq = sequence or default_sequence()
+    choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
+    cfg = _config(seq, preset, choice, device, seed, sets, config)
+    open_inputs(seq, cfg)  # bad input is answered before torch loads
+    from slamcore.workflows.run.slam import SlamJob
 
-    @app.command("track")
-    @user_errors
-    def track_cmd(sequence: Path = SEQUENCE,
-                  out_dir: Path = typer.Option(
-                      None, "-o", "--out", help="Run folder holding the field (made by `slam "
-                      "map`); default: the only run folder under ./slam-out/<sequence name>/."),
-                  device: str = DEVICE, sets: list[str] = SETS) -> None:
-        """Track a sequence against the field already in RUN (made by `slam map`); writes
-        RUN/track/ (poses.tum, timing.json, config.json) and leaves the map unchanged."""
-        from slamcore.workflows.run.inputs import default_sequence
-        from slamcore.workflows.run.slam import SlamJob, find_run_dir, run_config
+    job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "map", poses=poses,
+                  force=force, allow_changes=allow_changes)
+    _drive(job, "map")
 
-        seq = sequence or default_sequence()
-        run = out_dir or find_run_dir(seq)
-        cfg = run_config(run, [f"system.device={device}", *(sets or [])])
-        _drive(SlamJob(seq, run, cfg, "track"), "track")
 
-    @app.command("mesh")
-    @user_errors
-    def mesh_cmd(run: Path = typer.Argument(..., help="Run folder."),
-                 voxel: float = typer.Option(
-                     None, "--voxel", help="Voxel size in metres (default: the run's "
-                     f"mesh.voxel_size, {MeshConfig().voxel_size:g} unless set)."),
-                 out_path: Path = typer.Option(None, "-o", "--out",
-                                               help="Mesh PLY path (default: RUN/mesh.ply)."),
-                 cull: str = typer.Option(None, "--cull", help="none|frustum|occlusion: keep "
-                                          "what the run's cameras saw (default: the run's "
-                                          f"mesh.cull, {MeshConfig().cull} unless set)."),
-                 extract: str = typer.Option(
-                     None, "--extract", help="observed | coslam (whole bound, |sdf| < 3 "
-                     "truncations; default: the run's mesh.extract, "
-                     f"{MeshConfig().extract} unless set)."),
-                 device: str = DEVICE) -> None:
-        """Extract the mesh of a run's field (marching cubes, vertex colours)."""
-        from slamcore.workflows.mesh import mesh_run
+@user_errors
+def track_cmd(sequence: Path = SEQUENCE,
+              out_dir: Path = typer.Option(
+                  None, "-o", "--out", help="Run folder holding the field (made by `slam "
+                  "map`); default: the only run folder under ./slam-out/<sequence name>/."),
+              device: str = DEVICE, sets: list[str] = SETS) -> None:
+    """Track a sequence against the field already in RUN (made by `slam map`); writes
+    RUN/track/ (poses.tum, timing.json, config.json) and leaves the map unchanged."""
+    from slamcore.workflows.run.inputs import default_sequence
+    from slamcore.workflows.run.slam import SlamJob, find_run_dir, run_config
 
-        result = mesh_run(run, voxel, out_path, device, cull, extract)
-        print_written(list(result.written))
-        out.print(f"{result.vertices} vertices, {result.faces} faces ({result.extract} "
-                  "extraction)", highlight=False)
+    seq = sequence or default_sequence()
+    run = out_dir or find_run_dir(seq)
+    cfg = run_config(run, [f"system.device={device}", *(sets or [])])
+    _drive(SlamJob(seq, run, cfg, "track"), "track")
 
-    @app.command("demo")
-    @user_errors
-    def demo_cmd(out_dir: Path = typer.Option(Path("slam-out/demo"), "-o", "--out",
-                                              help="Run folder."),
-                 preset: str = typer.Option("quick", "--preset", help="Config preset."),
-                 views: int = typer.Option(100, "--views", help="Depth-L1 virtual views "
-                                           "(the full protocol, `slam eval RUN`, uses 1000)."),
-                 device: str = DEVICE, sets: list[str] = SETS) -> None:
-        """The main job on the bundled sample data: run, mesh and evaluate, then print the
-        headline figures."""
-        from slamcore.workflows.demo import demo
-        from slamcore.workflows.run.inputs import default_sequence
 
-        seq = default_sequence()
-        # offline: every frame, so the demo's figures do not depend on the machine's load
-        offline = ["realtime.offline=true"] if preset == "realtime" else []
-        cfg = _config(seq, preset, DecoderChoice(), device, None, offline + list(sets or []),
-                      None)
-        with progress_bar() as bar:
-            result = demo(seq, out_dir, cfg, views, Display(bar, "demo"))
-        print_written([*result.summary.written, result.mesh.path, *result.report.written])
-        out.print(literal(result.report.table), highlight=False)
+@user_errors
+def mesh_cmd(run: Path = RUN,
+             voxel: float = typer.Option(
+                 None, "--voxel", help="Voxel size in metres (default: the run's "
+                 f"mesh.voxel_size, {MeshConfig().voxel_size:g} unless set)."),
+             out_path: Path = typer.Option(None, "-o", "--out",
+                                           help="Mesh PLY path (default: RUN/mesh.ply)."),
+             cull: str = MESH_CULL, extract: str = EXTRACT, device: str = DEVICE) -> None:
+    """Extract the mesh of a run's field (marching cubes, vertex colours)."""
+    from slamcore.workflows.mesh import mesh_run
+
+    result = mesh_run(run, voxel, out_path, device, cull, extract)
+    print_written(list(result.written))
+    out.print(f"{result.vertices} vertices, {result.faces} faces ({result.extract} "
+              "extraction)", highlight=False)
+
+
+@user_errors
+def demo_cmd(out_dir: Path = typer.Option(Path("slam-out/demo"), "-o", "--out",
+                                          help="Run folder."),
+             preset: str = typer.Option("quick", "--preset", help="Config preset."),
+             views: int = typer.Option(100, "--views", help="Depth-L1 virtual views "
+                                       "(the full protocol, `slam eval RUN`, uses 1000)."),
+             device: str = DEVICE, sets: list[str] = SETS) -> None:
+    """The main job on the bundled sample data: run, mesh and evaluate, then print the
+    headline figures."""
+    from slamcore.workflows.demo import demo
+    from slamcore.workflows.run.inputs import default_sequence
+
+    seq = default_sequence()
+    # offline: every frame, so the demo's figures do not depend on the machine's load
+    offline = ["realtime.offline=true"] if preset == "realtime" else []
+    cfg = _config(seq, preset, DecoderChoice(), device, None, offline + list(sets or []),
+                  None)
+    with progress_bar() as bar:
+        result = demo(seq, out_dir, cfg, views, Display(bar, "demo"))
+    print_written([*result.summary.written, result.mesh.path, *result.report.written])
+    out.print(literal(result.report.table), highlight=False)

@@ -12,11 +12,12 @@ from rich import box
 from rich.table import Table
 
 from cli.common import console, literal, out, print_written, user_errors
+from cli.options import DEVICE, PRESET, SEQUENCE, SETS
 from cli.progress import progress_bar
-from cli.stages import DEVICE, PRESET, SEQUENCE, SETS
 from slamcore.config import DECODER_PRESETS
 from slamcore.workflows.progress import ProgressEvent
 from slamcore.workflows.sweep.plan import (
+    BACKENDS,
     SweepSpec,
     check_spec,
     parse_ints,
@@ -120,64 +121,63 @@ def _report(result: SweepResult) -> None:
         raise typer.Exit(code=1)
 
 
-def register(app: typer.Typer) -> None:
-    @app.command("sweep")
-    @user_errors
-    def sweep_cmd(
-        sequence: Path = SEQUENCE,
-        out_dir: Path | None = typer.Option(
-            None, "-o", "--out", help="Sweep folder (default: ./slam-out/<name>/sweep)."),
-        decoders: str | None = typer.Option(
-            None, "--decoders",
-            help=f"Comma-separated decoder variants ({', '.join(DECODER_PRESETS)}); the grid "
-            "is decoders x --hidden x --layers."),
-        hidden: str | None = typer.Option(
-            None, "--hidden", help="Comma-separated hidden widths (default: each variant's "
-            "own, e.g. 128 for swish-selu-mish-alt)."),
-        layers: str | None = typer.Option(
-            None, "--layers", help="Comma-separated linear layer counts (default: each "
-            "variant's)."),
-        color_hidden: int | None = typer.Option(
-            None, "--color-hidden", help="Hidden width of the colour decoder (as slam run)."),
-        color_layers: int | None = typer.Option(
-            None, "--color-layers", help="Linear layers of the colour decoder (as slam run)."),
-        variants: str | None = typer.Option(
-            None, "--variants", help="Instead of the grid, an explicit list run in order: "
-            "DECODER[:hN][:lN][:chN][:clN][:sN] items (hidden width, layers, colour width, "
-            "colour layers, seeds), e.g. relu:s3,swish-selu-mish-alt,swish-selu-mish:h64:l6."),
-        seeds: int = typer.Option(3, "--seeds", help="Seeds per variant (0 .. N-1)."),
-        preset: str | None = PRESET,
-        workers: int | None = typer.Option(
-            None, "--workers", help="Parallel runs (default: half the cores; 1 on a GPU). "
-            "Each gets cores / workers torch threads."),
-        backend: str = typer.Option("local", "--backend", help="local (worker processes) or "
-                                    "ray (needs the optional extra `ray`)."),
-        ray_address: str | None = typer.Option(
-            None, "--ray-address", help="Ray cluster to use (ray://HOST:PORT or auto; default: "
-            "RAY_ADDRESS or a local instance)."),
-        device: str = DEVICE,
-        sets: list[str] | None = SETS,
-        eval_points: int | None = typer.Option(
-            None, "--eval-points", help="Points sampled per mesh (eval.samples)."),
-        eval_views: int | None = typer.Option(
-            None, "--eval-views", help="Depth L1 views (eval.n_views)."),
-        report_only: bool = typer.Option(
-            False, "--report-only", help="Run nothing: rewrite the report from the runs "
-            "finished so far (missing ones marked); safe while the sweep runs elsewhere."),
-    ) -> None:
-        """Decoder ablation: run, mesh and evaluate every decoder x hidden x layers x seed
-        (or each --variants item; resumable), then write the table (report.md, report.csv)
-        and charts."""
-        from slamcore.workflows.run.inputs import default_sequence
-        from slamcore.workflows.sweep.sweep import report_sweep
+@user_errors
+def sweep_cmd(
+    sequence: Path = SEQUENCE,
+    out_dir: Path | None = typer.Option(
+        None, "-o", "--out", help="Sweep folder (default: ./slam-out/<name>/sweep)."),
+    decoders: str | None = typer.Option(
+        None, "--decoders",
+        help=f"Comma-separated decoder variants ({', '.join(DECODER_PRESETS)}); the grid "
+        "is decoders x --hidden x --layers."),
+    hidden: str | None = typer.Option(
+        None, "--hidden", help="Comma-separated hidden widths (default: each variant's "
+        "own, e.g. 128 for swish-selu-mish-alt)."),
+    layers: str | None = typer.Option(
+        None, "--layers", help="Comma-separated linear layer counts (default: each "
+        "variant's)."),
+    color_hidden: int | None = typer.Option(
+        None, "--color-hidden", help="Hidden width of the colour decoder (as slam run)."),
+    color_layers: int | None = typer.Option(
+        None, "--color-layers", help="Linear layers of the colour decoder (as slam run)."),
+    variants: str | None = typer.Option(
+        None, "--variants", help="Instead of the grid, an explicit list run in order: "
+        "DECODER[:hN][:lN][:chN][:clN][:sN] items (hidden width, layers, colour width, "
+        "colour layers, seeds), e.g. relu:s3,swish-selu-mish-alt,swish-selu-mish:h64:l6."),
+    seeds: int = typer.Option(3, "--seeds", help="Seeds per variant (0 .. N-1)."),
+    preset: str | None = PRESET,
+    workers: int | None = typer.Option(
+        None, "--workers", help="Parallel runs (default: half the cores; 1 on a GPU). "
+        "Each gets cores / workers torch threads."),
+    backend: str = typer.Option(BACKENDS[0], "--backend", help=f"{BACKENDS[0]} (worker "
+                                f"processes) or {BACKENDS[1]} (needs the optional extra "
+                                "`ray`)."),
+    ray_address: str | None = typer.Option(
+        None, "--ray-address", help="Ray cluster to use (ray://HOST:PORT or auto; default: "
+        "RAY_ADDRESS or a local instance)."),
+    device: str = DEVICE,
+    sets: list[str] | None = SETS,
+    eval_points: int | None = typer.Option(
+        None, "--eval-points", help="Points sampled per mesh (eval.samples)."),
+    eval_views: int | None = typer.Option(
+        None, "--eval-views", help="Depth L1 views (eval.n_views)."),
+    report_only: bool = typer.Option(
+        False, "--report-only", help="Run nothing: rewrite the report from the runs "
+        "finished so far (missing ones marked); safe while the sweep runs elsewhere."),
+) -> None:
+    """Decoder ablation: run, mesh and evaluate every decoder x hidden x layers x seed
+    (or each --variants item; resumable), then write the table (report.md, report.csv)
+    and charts."""
+    from slamcore.workflows.run.inputs import default_sequence
+    from slamcore.workflows.sweep.sweep import report_sweep
 
-        seq = sequence or default_sequence()
-        spec = _spec(seq, out_dir, (decoders, hidden, layers), (color_hidden, color_layers),
-                     variants, seeds, preset, workers or 0, backend, ray_address, device,
-                     list(sets or []), eval_points, eval_views)
-        if report_only:
-            report = report_sweep(spec)
-            out.print(_table(list(report.rows)))
-            print_written(list(report.written))
-            return
-        _report(_drive(spec))
+    seq = sequence or default_sequence()
+    spec = _spec(seq, out_dir, (decoders, hidden, layers), (color_hidden, color_layers),
+                 variants, seeds, preset, workers or 0, backend, ray_address, device,
+                 list(sets or []), eval_points, eval_views)
+    if report_only:
+        report = report_sweep(spec)
+        out.print(_table(list(report.rows)))
+        print_written(list(report.written))
+        return
+    _report(_drive(spec))

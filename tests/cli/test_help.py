@@ -91,3 +91,25 @@ def test_kind_names_match_the_workflow() -> None:
     from slamcore.workflows.prepare.prepare import KINDS
 
     assert tuple(KIND_NAMES) == tuple(KINDS)
+
+
+def test_choices_in_help_come_from_the_config_types() -> None:
+    from slamcore.config.checks import choices
+    from slamcore.config.sections import CullMode, Device, Extraction, Protocol
+
+    for command, flag, annotation, sep in (("run", "--device", Device, "|"),
+                                           ("eval", "--protocol", Protocol, " | "),
+                                           ("eval", "--cull", CullMode, " | "),
+                                           ("mesh", "--cull", CullMode, "|"),
+                                           ("mesh", "--extract", Extraction, " | ")):
+        after = _help(command).split(flag, 1)[1]
+        assert sep.join(choices(annotation)) in after.split(" --", 1)[0], (command, flag)
+
+
+def test_every_command_is_a_module_level_function() -> None:
+    import importlib
+
+    for info in app.registered_commands:
+        func = info.callback
+        assert func is not None and "<locals>" not in func.__qualname__, func
+        assert getattr(importlib.import_module(func.__module__), func.__name__) is func
