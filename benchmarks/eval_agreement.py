@@ -35,13 +35,8 @@ from slamcore.formats.ply import read_ply
 from slamcore.formats.trajectory import read_matrix_rows
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import (
-    in_some_frustum,
-    keep_faces,
-    subdivide,
-    subsample_cameras,
-    visible_vertices,
-)
+from slamcore.mesh.cull import in_some_frustum, subsample_cameras, visible_vertices
+from slamcore.mesh.faces import keep_faces, subdivide
 from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras, sequence_of
 
 ROOT = Path(__file__).resolve().parents[1]

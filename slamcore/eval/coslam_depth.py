@@ -29,7 +29,7 @@ from slamcore.errors import EvaluationError
 from slamcore.eval.depth import view_intrinsics
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import ray_depth, raycasting_scene, view_rays
+from slamcore.mesh.raycast import ray_depth, raycasting_scene, view_rays
 
 log = logging.getLogger(__name__)
 

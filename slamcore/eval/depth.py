@@ -26,7 +26,7 @@ from slamcore.errors import EvaluationError
 from slamcore.eval.reconstruction import SurfaceSampler
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import ray_depth, raycasting_scene, view_rays
+from slamcore.mesh.raycast import ray_depth, raycasting_scene, view_rays
 
 log = logging.getLogger(__name__)
 

@@ -24,7 +24,7 @@ from slamcore.eval.trajectory import AteResult
 from slamcore.formats.ply import write_ply
 from slamcore.geometry.intrinsics import Intrinsics, camera_directions
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import raycasting_scene
+from slamcore.mesh.raycast import raycasting_scene
 from slamcore.utils.atomic import atomic_write
 
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from slamcore.errors import EvaluationError
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import raycasting_scene
+from slamcore.mesh.raycast import raycasting_scene
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
-"""Culling a mesh to what cameras saw, and ray-cast depth rendering of a mesh (Open3D
-`RaycastingScene`, no display needed).
+"""Culling a mesh to what cameras saw (ray casting: slamcore.mesh.raycast; splitting long
+edges: slamcore.mesh.faces).
 
 Modes (as in Co-SLAM's evaluation): "none"; "frustum" keeps faces with a vertex inside some
 camera frustum (in front, inside the image, within the depth range); "occlusion" additionally
@@ -22,8 +22,6 @@ depth is z along the optical axis (ray directions have z = 1), 0 = no surface.
 from __future__ import annotations
 
 import logging
-from collections import deque
-from collections.abc import Callable, Iterator
 
 import numpy as np
 import open3d as o3d
@@ -32,100 +30,14 @@ from numpy.typing import NDArray
 from slamcore.config.checks import choices
 from slamcore.config.sections import CullMode
 from slamcore.errors import ConfigError, DataError
-from slamcore.geometry.intrinsics import Intrinsics, camera_directions, directions
+from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
+from slamcore.mesh.faces import FaceFilter, keep_faces, subdivide, used_vertices
+from slamcore.mesh.raycast import depth_at_pixels, project, raycasting_scene, to_camera
 
 log = logging.getLogger(__name__)
 
 CULL_MODES = choices(CullMode)
-
-
-#: The last few scenes built, with the vertex and face arrays they were built from: an
-#: evaluation casts rays at, and measures distances to, the same mesh in several phases.
-_RECENT_SCENES: deque[tuple[NDArray[np.floating], NDArray[np.integer],
-                            o3d.t.geometry.RaycastingScene]] = deque(maxlen=3)
-
-
-def raycasting_scene(mesh: TriangleMesh) -> o3d.t.geometry.RaycastingScene:
-    """An Open3D ray-casting scene holding `mesh` (float32 vertices). A mesh whose vertex and
-    face arrays are the very arrays of one of the last three scenes gets that scene back
-    (its BVH costs about 0.5 s per million faces to build); meshes are never modified in
-    place (TriangleMesh is frozen, and changed meshes are new arrays)."""
-    for vertices, faces, scene in _RECENT_SCENES:
-        if vertices is mesh.vertices and faces is mesh.faces:
-            return scene
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),  # type: ignore[call-overload]
-                        o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)))  # type: ignore[call-overload]
-    _RECENT_SCENES.append((mesh.vertices, mesh.faces, scene))
-    return scene
-
-
-def view_rays(poses: NDArray[np.float64], intr: Intrinsics, stride: int = 1
-              ) -> NDArray[np.float32]:
-    """Origin and direction (z = 1 in the camera) of every pixel's ray, row-major (of every
-    block's centre ray with `stride` > 1, see `camera_directions`).
-
-    Shape: poses (B, 4, 4) c2w -> (B, H * W, 6) float32.
-    """
-    dirs = camera_directions(intr, stride)
-    rays = np.empty((len(poses), len(dirs), 6), dtype=np.float32)
-    rays[:, :, :3] = poses[:, None, :3, 3]
-    rays[:, :, 3:] = dirs @ np.transpose(poses[:, :3, :3], (0, 2, 1)).astype(np.float32)
-    return rays
-
-
-def ray_depth(scene: o3d.t.geometry.RaycastingScene, rays: NDArray[np.float32]
-              ) -> NDArray[np.float32]:
-    """First-hit t of each ray (depth for z = 1 directions), 0 where nothing is hit.
-
-    Shape: rays (..., 6) -> (...).
-    """
-    flat = np.ascontiguousarray(rays.reshape(-1, 6), dtype=np.float32)
-    t_hit = scene.cast_rays(o3d.core.Tensor.from_numpy(flat))["t_hit"].numpy()  # no copy
-    t_hit[~np.isfinite(t_hit)] = 0.0
-    return t_hit.reshape(rays.shape[:-1])
-
-
-def cast_depth(scene: o3d.t.geometry.RaycastingScene, poses: NDArray[np.float64],
-               intr: Intrinsics) -> NDArray[np.float32]:
-    """Depth images of `scene` seen from `poses`, all views in one cast.
-
-    Shape: poses (B, 4, 4) c2w -> (B, H, W) float32, 0 where a ray hits nothing.
-    """
-    return ray_depth(scene, view_rays(poses, intr)).reshape(len(poses), intr.height,
-                                                             intr.width)
-
-
-def render_depth(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intrinsics,
-                 batch: int = 4) -> Iterator[NDArray[np.float32]]:
-    """Depth images of `mesh` per camera, `batch` views per cast. Yields (H, W) float32."""
-    scene = raycasting_scene(mesh)
-    for start in range(0, len(poses), batch):
-        yield from cast_depth(scene, np.asarray(poses[start:start + batch]), intr)
-
-
-def to_camera(points: NDArray[np.float64], c2w: NDArray[np.float64]
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Camera-frame coordinates of world points. Shape: points (N, 3) -> x, y, z (N,)."""
-    rot = c2w[:3, :3]
-    d = [points[:, i] - c2w[i, 3] for i in range(3)]
-    # R^T (p - t), written per column: numpy's (N, 3) @ (3, 3) is far slower for large N
-    x, y, z = (d[0] * rot[0, k] + d[1] * rot[1, k] + d[2] * rot[2, k] for k in range(3))
-    return x, y, z
-
-
-def project(points: NDArray[np.float64], c2w: NDArray[np.float64], intr: Intrinsics
-            ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Pixel coordinates and depth of world points in one camera.
-
-    Shape: points (N, 3), c2w (4, 4) -> u (N,), v (N,), z (N,).
-    """
-    x, y, z = to_camera(points, c2w)
-    safe = np.where(np.abs(z) > 1e-12, z, 1e-12)
-    u = intr.fx * x / safe + intr.cx
-    v = intr.fy * y / safe + intr.cy
-    return u, v, z
 
 
 def _in_frustum(u: NDArray[np.float64], v: NDArray[np.float64], z: NDArray[np.float64],
@@ -164,27 +76,6 @@ def _check_inputs(mode: str, poses: NDArray[np.float64], depth_maps: NDArray | N
     if depth_maps is not None and depth_maps.shape != (len(poses), intr.height, intr.width):
         raise DataError(f"depth maps {depth_maps.shape} do not match {len(poses)} cameras of "
                         f"{intr.width}x{intr.height}")
-
-
-def depth_at_pixels(scene: o3d.t.geometry.RaycastingScene, c2w: NDArray[np.float64],
-                    intr: Intrinsics, keys: NDArray[np.int64], offset: float = 0.0
-                    ) -> NDArray[np.float32]:
-    """The mesh's depth along the rays through image points (col + offset, row + offset) of
-    the pixels `keys` (row-major indices row * W + col): one ray per distinct pixel, or, with
-    no offset and more keys than an eighth of the pixels, the whole depth image.
-
-    Shape: keys (K,) -> (K,) float32, 0 where nothing is hit.
-    """
-    n_pix = intr.height * intr.width
-    if offset == 0.0 and 8 * len(keys) >= n_pix:  # many: the whole image costs less
-        return cast_depth(scene, c2w[None], intr).reshape(-1)[keys]
-    idx, inverse = np.unique(keys, return_inverse=True)
-    u = (idx % intr.width).astype(np.float64) + offset
-    v = (idx // intr.width).astype(np.float64) + offset
-    dirs = directions(intr, u, v) @ c2w[:3, :3].T
-    depth = ray_depth(scene, np.concatenate([np.broadcast_to(c2w[:3, 3], dirs.shape), dirs],
-                                            axis=1).astype(np.float32))
-    return depth[inverse.reshape(-1)]
 
 
 def _ray_to_each(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.float64],
@@ -271,87 +162,6 @@ def visible_vertices(mesh: TriangleMesh, poses: NDArray[np.float64], intr: Intri
     if tested:
         log.debug("occlusion: %d of %d vertex tests needed a ray of their own", own_rays, tested)
     return seen
-
-
-def used_vertices(faces: NDArray[np.int64], n_vertices: int) -> NDArray[np.int64]:
-    """The sorted indices of the vertices some face uses (np.unique(faces), in O(V + F)).
-    Shape: faces (F, 3) -> (U,)."""
-    used = np.zeros(n_vertices, dtype=bool)
-    used[faces] = True
-    return np.flatnonzero(used)
-
-
-def keep_faces(mesh: TriangleMesh, face_mask: NDArray[np.bool_]) -> TriangleMesh:
-    """The sub-mesh of the selected faces, unused vertices dropped. Shape: face_mask (F,)."""
-    faces = mesh.faces[face_mask]
-    used = used_vertices(faces, len(mesh.vertices))
-    remap = np.full(len(mesh.vertices), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    colors = None if mesh.colors is None else mesh.colors[used]
-    return TriangleMesh(vertices=mesh.vertices[used], faces=remap[faces], colors=colors)
-
-
-FaceFilter = Callable[[NDArray[np.float64], NDArray[np.int64]], NDArray[np.bool_]]
-
-
-def longest_edges_squared(vertices: NDArray[np.float64], faces: NDArray[np.int64]
-                          ) -> NDArray[np.float64]:
-    """Each face's longest edge, squared. Shape: vertices (V, 3), faces (F, 3) -> (F,)."""
-    a, b, c = (vertices[faces[:, k]] for k in range(3))
-    return np.maximum(np.maximum(((b - a) ** 2).sum(1), ((c - b) ** 2).sum(1)),
-                      ((a - c) ** 2).sum(1))
-
-
-def subdivide(mesh: TriangleMesh, max_edge: float, keep: FaceFilter | None = None
-              ) -> TriangleMesh:
-    """Split every triangle with an edge longer than `max_edge` (metres) into four at its edge
-    midpoints, repeatedly, so culling by vertices is exact to that size (a ground-truth floor
-    made of two 10 m triangles would otherwise be kept or dropped whole). Triangles split in
-    the same round share the midpoints of their common edges; a neighbour split in another
-    round, or not at all, leaves a T-junction (harmless for sampling and culling). Faces come
-    out in rounds: the input's short ones first, then the short ones of each split.
-
-    `keep(vertices, faces)` (optional) says which of the triangles about to be split to keep
-    at all; the others are dropped unsplit, with their vertices (with a test that holds for
-    every part of a triangle, e.g. `in_some_frustum`, culling keeps the same faces, in the
-    same order)."""
-    if max_edge <= 0:
-        raise ConfigError(f"subdivision edge length must be positive, got {max_edge}")
-    verts, todo, done = mesh.vertices, mesh.faces, []
-    cols = None if mesh.colors is None else mesh.colors.astype(np.float64)
-    while len(todo):
-        big = longest_edges_squared(verts, todo) > max_edge**2
-        if keep is not None and big.any():
-            stay = np.ones(len(todo), dtype=bool)
-            stay[np.flatnonzero(big)[~keep(verts, todo[big])]] = False
-            todo, big = todo[stay], big[stay]
-        done.append(todo[~big])
-        f = todo[big]
-        ends, m = _edge_midpoints(f, len(verts))  # m: midpoint of edge (i, i+1)
-        todo = np.concatenate([np.stack([f[:, 0], m[:, 0], m[:, 2]], 1),
-                               np.stack([m[:, 0], f[:, 1], m[:, 1]], 1),
-                               np.stack([m[:, 2], m[:, 1], f[:, 2]], 1), m])
-        verts = np.concatenate([verts, (verts[ends[:, 0]] + verts[ends[:, 1]]) / 2])
-        if cols is not None:
-            cols = np.concatenate([cols, (cols[ends[:, 0]] + cols[ends[:, 1]]) / 2])
-    colors = None if cols is None else np.rint(cols).astype(np.uint8)
-    out = TriangleMesh(vertices=verts, faces=np.concatenate(done), colors=colors)
-    return out if keep is None else keep_faces(out, np.ones(len(out.faces), dtype=bool))
-
-
-def _edge_midpoints(faces: NDArray[np.int64], n_vertices: int
-                    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """The distinct edges of `faces` (edge k of a face joins its corners k and k + 1) and the
-    index each face's edge midpoint gets when the midpoints are appended after `n_vertices`
-    in edge order (two split faces sharing an edge share its midpoint).
-
-    Shape: faces (K, 3) -> ends (E, 2) vertex pairs, midpoint indices (K, 3).
-    """
-    nxt = np.roll(faces, -1, axis=1)
-    key = np.minimum(faces, nxt) * n_vertices + np.maximum(faces, nxt)
-    unique, inverse = np.unique(key.reshape(-1), return_inverse=True)
-    ends = np.stack([unique // n_vertices, unique % n_vertices], axis=1)
-    return ends, n_vertices + inverse.reshape(faces.shape)
 
 
 def in_some_frustum(poses: NDArray[np.float64], intr: Intrinsics, max_depth: float = 0.0,

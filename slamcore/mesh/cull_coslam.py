@@ -29,13 +29,8 @@ from numpy.typing import NDArray
 from slamcore.errors import DataError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import (
-    depth_at_pixels,
-    keep_faces,
-    project,
-    raycasting_scene,
-    used_vertices,
-)
+from slamcore.mesh.faces import keep_faces, used_vertices
+from slamcore.mesh.raycast import depth_at_pixels, project, raycasting_scene
 
 log = logging.getLogger(__name__)
 

@@ -27,8 +27,8 @@ from numpy.typing import NDArray
 
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import raycasting_scene
 from slamcore.mesh.cull_coslam import coslam_masks, coslam_visibility
+from slamcore.mesh.raycast import raycasting_scene
 
 
 @dataclass(frozen=True)

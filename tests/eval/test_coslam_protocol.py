@@ -14,8 +14,8 @@ from slamcore.eval.coslam_depth import look_at_up, sees_any, view_box
 from slamcore.eval.depth import look_at, view_intrinsics
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import keep_faces
 from slamcore.mesh.cull_coslam import coslam_cull
+from slamcore.mesh.faces import keep_faces
 from slamcore.workflows.evaluate.coslam import coslam_mesh_eval
 from slamcore.workflows.evaluate.coslam_gt import FixedGroundTruth, cull_ground_truth
 from slamcore.workflows.evaluate.mesh_protocol import MeshInputs, MeshOutcome

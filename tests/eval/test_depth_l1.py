@@ -7,7 +7,7 @@ import pytest
 
 from slamcore.errors import EvaluationError
 from slamcore.eval.depth import depth_l1, look_at, view_intrinsics, virtual_views
-from slamcore.mesh.cull import project
+from slamcore.mesh.raycast import project
 from tests.eval.eval_meshes import box, grid_plane, moved
 
 ROOM = box(lo=(-2.0, -1.5, 0.0), hi=(2.0, 1.5, 2.5))

@@ -21,8 +21,8 @@ from slamcore.formats.ply import write_ply
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import raycasting_scene
 from slamcore.mesh.cull_coslam import coslam_cull, coslam_masks, coslam_visibility
+from slamcore.mesh.raycast import raycasting_scene
 from slamcore.mesh.virtual_cameras import place_virtual_cameras
 from slamcore.workflows.evaluate.evaluate import evaluate_files
 from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras

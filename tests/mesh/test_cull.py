@@ -8,15 +8,9 @@ import pytest
 from slamcore.errors import ConfigError, DataError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import (
-    cull_mesh,
-    project,
-    ray_depth,
-    raycasting_scene,
-    render_depth,
-    subdivide,
-    visible_vertices,
-)
+from slamcore.mesh.cull import cull_mesh, visible_vertices
+from slamcore.mesh.faces import subdivide
+from slamcore.mesh.raycast import project, ray_depth, raycasting_scene, render_depth
 
 INTR = Intrinsics(width=100, height=80, fx=100.0, fy=100.0, cx=49.5, cy=39.5)
 
@@ -171,7 +165,7 @@ def test_culling_a_huge_floor_keeps_only_the_seen_patch() -> None:
 
 
 def test_splitting_only_triangles_in_view_keeps_the_same_faces_in_the_same_order() -> None:
-    from slamcore.mesh.cull import keep_faces
+    from slamcore.mesh.faces import keep_faces
 
     # a floor of two 10 m triangles and a wall behind the camera, seen by two cameras
     # looking down at different spots: only the parts in view are split, to the same result

@@ -11,7 +11,9 @@ import pytest
 
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import project, subdivide, visible_vertices
+from slamcore.mesh.cull import visible_vertices
+from slamcore.mesh.faces import subdivide
+from slamcore.mesh.raycast import project
 from tests.eval.eval_meshes import box, room
 
 #: Few pixels for the mesh's vertices, so that each camera has more candidate vertices than

@@ -25,7 +25,8 @@ from slamcore.config import EvalConfig
 from slamcore.errors import EvaluationError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import cull_mesh, longest_edges_squared, subsample_cameras
+from slamcore.mesh.cull import cull_mesh, subsample_cameras
+from slamcore.mesh.faces import longest_edges_squared
 
 #: Vertex tests (vertices after splitting x cameras) from which culling takes about a second
 #: on one core and a second process pays for its start (about 1 s, overlapped).

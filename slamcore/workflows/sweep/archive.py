@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slamcore.errors import RunFolderError
-from slamcore.workflows.sweep.sweep import MANIFEST, run_finished
+from slamcore.workflows.sweep.manifest import MANIFEST, run_finished
 
 #: What a finished run keeps in an archive: its manifest (config, progress), its metrics
 #: (with the protocol's detail), its timing and its trajectory.

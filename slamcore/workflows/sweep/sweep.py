@@ -1,14 +1,14 @@
 """`slam sweep`: the decoder ablation study. Every cell of decoders x hidden x layers x seeds
 is run (`slam run`), meshed and evaluated in its own run folder under SWEEP_DIR, then the
-thesis' table and charts are written (sweep_report).
+thesis' table and charts are written (report.py).
 
-SWEEP_DIR holds sweep.json (the grid, the code version, each run's status), one folder per
-run (plan.SweepRun.name), report.md, report.csv and eval's comparison files.
+SWEEP_DIR holds sweep.json (the grid, the code version, each run's status: manifest.py),
+one folder per run (plan.SweepRun.name), report.md, report.csv and eval's comparison files.
 
 Resuming: a run whose metrics.json exists is skipped; a partly run folder is resumed by
 `run_job` (from its last checkpoint), a finished one without mesh or metrics only gets the
 missing stages. A sweep folder whose sweep.json records other shared settings (preset,
---set overrides, evaluation settings: `sweep_plan.settings_config`) or another sequence, or
+--set overrides, evaluation settings: `plan.settings_config`) or another sequence, or
 an existing run folder made with other settings, stops the sweep before anything runs, with
 the differing config keys named. The list of variants may change between invocations (add
 variants or seeds to a study); the report covers the variants of the current invocation.
@@ -25,20 +25,14 @@ bit-identical sweeps use `--workers <cores>` (one thread each) or `--set system.
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import logging
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from slamcore import __version__
-from slamcore.checkpoint import Manifest, RunFolder
 from slamcore.config import DecoderChoice, to_dict
 from slamcore.data.sequence import Sequence
-from slamcore.errors import ConfigError, RunFolderError
+from slamcore.errors import RunFolderError
 from slamcore.eval.report import read_headline
-from slamcore.utils.atomic import atomic_write_text
 from slamcore.utils.runtime import available_cores, resolve_device
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_progress
 from slamcore.workflows.sweep.execute import (
@@ -48,13 +42,26 @@ from slamcore.workflows.sweep.execute import (
     run_pool,
     run_ray,
 )
+from slamcore.workflows.sweep.manifest import (
+    MANIFEST,
+    CodeVersion,
+    RunEntry,
+    SweepManifest,
+    check_existing,
+    check_sweep_folder,
+    code_version,
+    device_of,
+    entry_of,
+    read_sweep_json,
+    statuses,
+    write_manifest,
+)
 from slamcore.workflows.sweep.plan import (
     BASELINE,
     SweepRun,
     SweepSpec,
     Variant,
     check_spec,
-    config_differences,
     default_workers,
     plan_sweep,
     run_config,
@@ -70,60 +77,6 @@ from slamcore.workflows.sweep.report import (
 
 log = logging.getLogger(__name__)
 
-MANIFEST = "sweep.json"
-FORMAT_VERSION = 1
-
-
-@dataclass(frozen=True)
-class CodeVersion:
-    package: str
-    git_commit: str | None
-    git_dirty: bool | None
-
-
-@dataclass
-class RunEntry:
-    """One run's line in sweep.json. status: pending | skipped | done | failed."""
-
-    name: str
-    variant: str
-    decoder: str
-    hidden: int
-    layers: int | None
-    seed: int
-    folder: str
-    status: str = "pending"
-    error: str = ""
-    wall_s: float = 0.0
-    stages: tuple[str, ...] = ()
-    device: str = ""
-
-
-@dataclass
-class SweepManifest:
-    """sweep.json."""
-
-    sequence: str
-    preset: str
-    decoders: tuple[str, ...]
-    hidden: tuple[int, ...]
-    layers: tuple[int, ...]
-    seeds: int
-    overrides: tuple[str, ...]
-    backend: str
-    workers: int
-    threads_per_worker: int
-    code_version: CodeVersion
-    runs: list[RunEntry]
-    report: tuple[str, ...] = ()
-    format_version: int = FORMAT_VERSION
-    variants: tuple[str, ...] = ()  # the run folders' variant labels, in order
-    color_hidden: int | None = None
-    color_layers: int | None = None
-    fingerprint: str = ""  # of the sequence (Sequence.fingerprint)
-    settings: dict | None = None  # type: ignore[type-arg]  # to_dict(settings_config(spec))
-
-
 @dataclass(frozen=True)
 class SweepResult:
     sweep_dir: Path
@@ -134,105 +87,6 @@ class SweepResult:
     @property
     def failed(self) -> list[RunEntry]:
         return [r for r in self.manifest.runs if r.status == "failed"]
-
-
-def code_version() -> CodeVersion:
-    """The package version and, in a git checkout, its commit and whether it has edits."""
-    root = Path(__file__).resolve().parents[3]
-    if not (root / ".git").exists():
-        return CodeVersion(__version__, None, None)
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
-                                capture_output=True, text=True, timeout=10).stdout.strip()
-        status = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
-                                 "--untracked-files=no"], check=True, capture_output=True,
-                                text=True, timeout=10).stdout
-    except (OSError, subprocess.SubprocessError):
-        return CodeVersion(__version__, None, None)
-    return CodeVersion(__version__, commit, bool(status.strip()))
-
-
-def _check_existing(run: SweepRun, fingerprint: str) -> bool:
-    """Whether the run is complete (metrics.json); raise when its folder holds another
-    sequence or other settings."""
-    folder = RunFolder(run.run_dir)
-    if not folder.exists():
-        return False
-    manifest = folder.read_manifest()
-    if manifest.fingerprint != fingerprint:
-        raise RunFolderError(f"sweep run folder {run.run_dir} was made from another sequence "
-                             f"({manifest.sequence}); use a new sweep folder (-o)")
-    diffs = config_differences(manifest.config, to_dict(run.cfg))
-    if diffs:
-        raise ConfigError(f"sweep run folder {run.run_dir} was made with other settings "
-                          f"({', '.join(diffs[:6])}); rerun the sweep with the same options "
-                          "or use a new sweep folder (-o)")
-    return _done(folder, manifest)
-
-
-def _done(folder: RunFolder, manifest: Manifest) -> bool:
-    return folder.metrics_path.is_file() and manifest.progress.finished
-
-
-def run_finished(run_dir: Path) -> bool:
-    """The resume rule: a run folder whose manifest says finished and that has metrics.json
-    is skipped by the sweep."""
-    folder = RunFolder(run_dir)
-    return folder.exists() and _done(folder, folder.read_manifest())
-
-
-def _read_sweep_json(out: Path) -> dict | None:  # type: ignore[type-arg]
-    path = out / MANIFEST
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise RunFolderError(f"{path} is not readable sweep JSON ({exc}); use a new sweep "
-                             "folder (-o) or remove it") from None
-    if not isinstance(data, dict):
-        raise RunFolderError(f"{path} is not a sweep manifest; use a new sweep folder (-o)")
-    return data
-
-
-def check_sweep_folder(spec: SweepSpec, fingerprint: str) -> None:
-    """Refuse a sweep folder whose sweep.json was written for another sequence or with other
-    shared settings, naming the differing keys (`RESUMABLE_KEYS` may change)."""
-    old = _read_sweep_json(Path(spec.out))
-    if old is None:
-        return
-    where = Path(spec.out) / MANIFEST
-    if old.get("fingerprint") and old["fingerprint"] != fingerprint:
-        raise RunFolderError(f"sweep folder {spec.out} was made from another sequence "
-                             f"({old.get('sequence')}, see {where}); use a new sweep folder (-o)")
-    if isinstance(old.get("settings"), dict):
-        diffs = config_differences(old["settings"], to_dict(settings_config(spec)))
-        if diffs:
-            raise ConfigError(f"sweep folder {spec.out} was made with other settings: "
-                              f"{', '.join(diffs)} differ (see {where}); rerun with the same "
-                              "preset and --set options or use a new sweep folder (-o)")
-
-
-def _entry(run: SweepRun, out: Path) -> RunEntry:
-    return RunEntry(run.name, run.variant, run.decoder, run.hidden, run.layers, run.seed,
-                    str(run.run_dir.relative_to(out)))
-
-
-def _device_of(run_dir: Path) -> str:
-    folder = RunFolder(run_dir)
-    return folder.read_manifest().device if folder.exists() else ""
-
-
-def _write_manifest(out: Path, manifest: SweepManifest) -> Path:
-    text = json.dumps(dataclasses.asdict(manifest), indent=2)
-    return atomic_write_text(out / MANIFEST, text + "\n")
-
-
-def _statuses(out: Path) -> dict[str, tuple[str, str]]:
-    """Run name -> (status, error) as sweep.json last recorded them."""
-    data = _read_sweep_json(out) or {}
-    return {r["name"]: (r.get("status", ""), r.get("error", ""))
-            for r in data.get("runs", []) if isinstance(r, dict) and "name" in r}
 
 
 def _layers_label(run: SweepRun) -> str:
@@ -329,9 +183,9 @@ def run_sweep(spec: SweepSpec, progress: ProgressCallback = no_progress) -> Swee
     if live.enabled and not live.offline:
         log.warning("realtime mode drops the frames a run is too slow for, so results depend "
                     "on the machine's load; --set realtime.offline=true processes every frame")
-    entries = {r.name: _entry(r, out) for r in runs}
+    entries = {r.name: entry_of(r, out) for r in runs}
     for run in runs:
-        if _check_existing(run, fingerprint):
+        if check_existing(run, fingerprint):
             entries[run.name].status = "skipped"
     manifest = SweepManifest(str(Path(spec.sequence).resolve()), spec.preset, spec.decoders,
                              spec.hidden, spec.layers, spec.seeds, spec.overrides, spec.backend,
@@ -339,7 +193,7 @@ def run_sweep(spec: SweepSpec, progress: ProgressCallback = no_progress) -> Swee
                              variants=tuple(dict.fromkeys(r.variant for r in runs)),
                              color_hidden=spec.color_hidden, color_layers=spec.color_layers,
                              fingerprint=fingerprint, settings=to_dict(settings_config(spec)))
-    _write_manifest(out, manifest)
+    write_manifest(out, manifest)
     tasks = [RunTask(r.name, Path(spec.sequence), r.run_dir, r.cfg) for r in runs
              if entries[r.name].status != "skipped"]
     log.info("sweep %s: %d runs, %d to do, %d workers x %d threads (%s)", out, len(runs),
@@ -351,7 +205,7 @@ def run_sweep(spec: SweepSpec, progress: ProgressCallback = no_progress) -> Swee
         entry = entries[outcome.name]
         entry.status, entry.error, entry.wall_s = outcome.status, outcome.error, outcome.wall_s
         entry.stages = outcome.stages
-        _write_manifest(out, manifest)
+        write_manifest(out, manifest)
         done[0] += 1
         progress(ProgressEvent("sweep", done[0], len(runs), message=f"{outcome.name}: "
                                f"{outcome.status}"))
@@ -364,14 +218,14 @@ def _finish(spec: SweepSpec, out: Path, runs: list[SweepRun], manifest: SweepMan
             ) -> SweepResult:
     entries = {e.name: e for e in manifest.runs}
     for run in runs:
-        entries[run.name].device = _device_of(run.run_dir)
+        entries[run.name].device = device_of(run.run_dir)
     results = [_result(r, entries[r.name], _baseline_label(spec, r)) for r in runs]
     setup = _Setup(manifest.workers, manifest.backend, manifest.threads_per_worker,
                    manifest.code_version, tuple(sorted({r.device for r in manifest.runs
                                                         if r.device})))
     report = write_report(out, results, _preamble(spec, setup, manifest.runs))
     manifest.report = tuple(str(p.relative_to(out)) for p in report.written)
-    path = _write_manifest(out, manifest)
+    path = write_manifest(out, manifest)
     return SweepResult(out, manifest, report, (path, *report.written))
 
 
@@ -379,15 +233,15 @@ def _current_entries(spec: SweepSpec) -> tuple[list[SweepRun], list[RunEntry]]:
     """Every planned run of `spec` as its folder holds it now: done when its metrics.json
     exists, else the status sweep.json last recorded (failed, with its error) or "not run"."""
     out = Path(spec.out)
-    recorded = _statuses(out)
+    recorded = statuses(out)
     runs = plan_sweep(spec, threads_per_worker(available_cores(), 1))
     entries = []
     for run in runs:
-        entry = _entry(run, out)
+        entry = entry_of(run, out)
         done = (run.run_dir / "metrics.json").is_file()
         status, error = ("done", "") if done else recorded.get(run.name, ("", ""))
         entry.status = status if status == "failed" or done else "not run"
-        entry.error, entry.device = error, _device_of(run.run_dir)
+        entry.error, entry.device = error, device_of(run.run_dir)
         entries.append(entry)
     return runs, entries
 
@@ -406,7 +260,7 @@ def report_sweep(spec: SweepSpec) -> SweepReport:
     ones marked), running nothing; sweep.json is left alone (a sweep may be running)."""
     check_spec(spec)
     out = Path(spec.out)
-    old = _read_sweep_json(out)
+    old = read_sweep_json(out)
     if old is None:
         raise RunFolderError(f"{out} holds no {MANIFEST}: no sweep was started there")
     check_sweep_folder(spec, Sequence(spec.sequence).fingerprint())
