@@ -33,6 +33,7 @@ def test_a_manifest_with_a_retired_key_still_reads_but_an_unknown_key_does_not(
     data = json.loads((tmp_path / "manifest.json").read_text())
     data["config"]["system"]["mixed_precision"] = False  # written by earlier versions
     data["config"]["mesh"]["level"] = 0.0  # written before MeshConfig.level was removed
+    data["config"]["mapping"]["pose_tether"] = 0.0  # before the odometry tether was retired
     (tmp_path / "manifest.json").write_text(json.dumps(data))
     assert run.read_manifest().slam_config() == preset("tiny")
     data["config"]["system"]["made_up"] = 1

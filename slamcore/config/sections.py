@@ -204,10 +204,6 @@ class MappingConfig:
     pose_update_every: int = setting(5, ge=1)
     bundle_adjust: bool = True
     optimise_current: bool = False  # Co-SLAM's optim_cur: also refine the current frame's pose
-    #: Weight of the odometry tether in bundle adjustment: the squared change of each
-    #: consecutive pair's relative pose (translation in m, rotation as ||dR - I||_F, i.e.
-    #: about sqrt(2) rad per rad) since the optimisation started; 0 = off (Co-SLAM).
-    pose_tether: float = setting(0.0, ge=0)
     #: After the last frame: this many more iterations on the keyframes' rays alone (their
     #: poses refined too in `slam run`); 0 = Co-SLAM, which stops with the last mapping step.
     final_iterations: int = setting(0, ge=0)

@@ -21,7 +21,9 @@ T = TypeVar("T")
 
 #: Keys that earlier versions wrote into run manifests and this one no longer has (dotted).
 #: `drop_retired` removes them so old run folders stay readable; nothing else is tolerated.
-RETIRED_KEYS: tuple[str, ...] = ("system.mixed_precision", "mesh.level")
+#: mapping.pose_tether: the odometry tether in bundle adjustment, off in every preset and
+#: measured as not helping (its decision page on the docs).
+RETIRED_KEYS: tuple[str, ...] = ("system.mixed_precision", "mesh.level", "mapping.pose_tether")
 #: Keys that earlier versions wrote under another name (dotted old -> new key of the same
 #: section); `drop_retired` renames them.
 RENAMED_KEYS: dict[str, str] = {"eval.n_points": "eval.samples"}

@@ -142,8 +142,6 @@ class Mapper:
             total = loss_of(current)
             if self.prior is not None and poses.n_free > 0:
                 total = total + self.prior(poses.free_part(current))
-            if self.cfg.pose_tether > 0 and poses.n_free > 0:
-                total = total + self.cfg.pose_tether * relative_change(current, poses.fixed)
             self._step_field(total, smooth)
             loss = total.detach()
             poses.after(it)
@@ -170,26 +168,6 @@ class Mapper:
                                torch.cat([kf.rgb, cur.rgb]), torch.cat([kf.depth, cur.depth]),
                                self.generator)
         return terms.total
-
-
-def relative_change(poses: Tensor, start: Tensor) -> Tensor:
-    """Sum over consecutive pairs of the squared change of their relative pose since `start`:
-    |t - t0|^2 + |R0^T R - I|_F^2 of T_i^-1 T_(i+1) against the same at `start` (an
-    odometry tether: a bundle adjustment may move the trajectory as a whole, bending it a
-    little at every pair, but pays for moving one pose against its neighbours).
-    Shape: poses, start (P, 4, 4) c2w -> scalar."""
-    if len(poses) < 2:
-        return poses.new_zeros(())
-
-    def relative(p: Tensor) -> tuple[Tensor, Tensor]:
-        rot_t = p[:-1, :3, :3].transpose(1, 2)
-        return (rot_t @ p[1:, :3, :3],
-                (rot_t @ (p[1:, :3, 3] - p[:-1, :3, 3])[..., None])[..., 0])
-
-    rot, trans = relative(poses)
-    rot0, trans0 = relative(start.to(poses.dtype))
-    eye = torch.eye(3, dtype=poses.dtype, device=poses.device)
-    return ((trans - trans0) ** 2).sum() + ((rot0.transpose(1, 2) @ rot - eye) ** 2).sum()
 
 
 class JointPoses:

@@ -16,7 +16,7 @@ from slamcore.data.sequence import Sequence
 from slamcore.geometry.lie import so3_exp
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.keyframes import KeyframeStore
-from slamcore.slam.mapper import GRID_ADAM_EPS, relative_change
+from slamcore.slam.mapper import GRID_ADAM_EPS
 from slamcore.slam.pose import relative_motion
 from slamcore.slam.system import Mode, SlamSystem
 from tests.slam.fitted import gt_pose, tiny_system
@@ -131,36 +131,6 @@ def test_bundle_adjustment_undoes_a_keyframe_pose_perturbation(tiny_sequence: Pa
     assert after.mean() < 0.4 * before.mean() and (after < before).all()
     assert after_t.mean() < 0.5 * before_t.mean()
     assert after_r.mean() < before_r.mean()
-
-
-def _random_poses(n: int, seed: int) -> torch.Tensor:
-    gen = torch.Generator().manual_seed(seed)
-    poses = torch.eye(4, dtype=torch.float64).repeat(n, 1, 1)
-    poses[:, :3, :3] = so3_exp(0.3 * torch.randn(n, 3, generator=gen, dtype=torch.float64))
-    poses[:, :3, 3] = torch.randn(n, 3, generator=gen, dtype=torch.float64)
-    return poses
-
-
-def test_the_odometry_tether_ignores_a_rigid_motion_of_the_whole_trajectory() -> None:
-    start = _random_poses(6, 0)
-    assert float(relative_change(start, start)) == pytest.approx(0.0, abs=1e-24)
-    moved = _random_poses(1, 1)[0] @ start  # the same trajectory, elsewhere
-    assert float(relative_change(moved, start)) == pytest.approx(0.0, abs=1e-20)
-
-
-def test_the_odometry_tether_charges_a_pose_moved_against_its_neighbours() -> None:
-    start = _random_poses(6, 2)
-    bent = start.clone()
-    bent[3, :3, 3] += torch.tensor([0.01, 0.0, 0.0], dtype=torch.float64)
-    # pairs (2, 3) and (3, 4) both change by 1 cm: 2 x (0.01 m)^2
-    assert float(relative_change(bent, start)) == pytest.approx(2e-4, rel=1e-9)
-    turned = start.clone()
-    turned[5, :3, :3] = turned[5, :3, :3] @ so3_exp(torch.tensor([0.0, 0.0, 0.01],
-                                                                  dtype=torch.float64))
-    # only the last pair: its rotation changes by 0.01 rad and its translation not at all
-    angle = 0.01
-    expected = 4 * (1 - np.cos(angle))  # |dR - I|_F^2
-    assert float(relative_change(turned, start)) == pytest.approx(expected, rel=1e-6)
 
 
 @pytest.mark.parametrize("fraction", [0.05, 0.2])

@@ -12,7 +12,7 @@ import torch
 from slamcore.config import preset
 from slamcore.slam.frames import FrameTensors
 from slamcore.slam.keyframes import KeyframeRays, KeyframeStore
-from slamcore.slam.mapper import cosine_decay, relative_change
+from slamcore.slam.mapper import cosine_decay
 from slamcore.slam.system import SlamSystem
 from tests.slam.fitted import gt_pose, tiny_system
 
@@ -65,24 +65,6 @@ def _mapped(tiny_sequence: Path, **mapping: Any) -> SlamSystem:
         system.process(FrameTensors.from_frame(seq.frame(i), torch.device("cpu")),
                        gt_pose(seq, i))
     return system
-
-
-def _bundle_adjusted(tiny_sequence: Path, tether: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Keyframe poses before and after 40 refinement iterations with free poses."""
-    system = _mapped(tiny_sequence, pose_tether=tether, pose_lr_rot=1e-2, pose_lr_trans=1e-2,
-                     pose_update_every=1)
-    start = system.keyframes.poses.clone()
-    result = system.mapper.refine(system.keyframes, 40, optimise_poses=True)
-    return start.double(), result.keyframe_poses.double()
-
-
-def test_the_odometry_tether_holds_the_relative_poses_in_bundle_adjustment(
-        tiny_sequence: Path) -> None:
-    start, free = _bundle_adjusted(tiny_sequence, 0.0)
-    start_t, tethered = _bundle_adjusted(tiny_sequence, 1e4)
-    assert len(start) >= 3 and torch.equal(start, start_t)
-    assert float((free[:, :3, 3] - start[:, :3, 3]).norm(dim=1).max()) > 1e-3
-    assert float(relative_change(tethered, start)) < 0.1 * float(relative_change(free, start))
 
 
 @pytest.mark.parametrize("every", [0, 1])

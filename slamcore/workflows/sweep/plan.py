@@ -21,6 +21,7 @@ from slamcore.config import (
     SlamConfig,
     build_config,
     config_changes,
+    drop_retired,
     run_label,
 )
 from slamcore.config.sections import DecoderConfig
@@ -273,5 +274,8 @@ def plan_sweep(spec: SweepSpec, threads: int) -> list[SweepRun]:
 
 def config_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """Dotted keys whose values differ between two plain config dicts (config's
-    `config_changes`), RESUMABLE_KEYS ignored."""
-    return [key for key in config_changes(old, new) if key not in RESUMABLE_KEYS]
+    `config_changes`), RESUMABLE_KEYS ignored; `old` read as a manifest is (retired keys
+    dropped, renamed ones under their new names), so a folder made before a key was retired
+    still resumes."""
+    return [key for key in config_changes(drop_retired(old), new)
+            if key not in RESUMABLE_KEYS]
