@@ -3,15 +3,15 @@ RGB-D odometry (point-to-plane by default) composed into a trajectory, and TSDF 
 into the tensor VoxelBlockGrid (2 cm voxels; the legacy ScalableTSDFVolume returned empty
 meshes here, DESIGN.md section 9), over a prepared sequence read at an optional working size.
 
-    python benchmarks/classical.py SEQUENCE [--resize 320x240] [--frames N] [-o OUT_DIR]
+    python -m benchmarks.classical SEQUENCE [--resize 320x240] [--frames N] [-o OUT_DIR]
         [--method point_to_plane|hybrid] [--iterations 10] [--voxel 0.02] [--no-tsdf]
 
 Writes OUT_DIR/poses.tum and OUT_DIR/mesh.ply; prints fps (wall clock, frame loading
 included, like `slam run`) and the ATE RMSE when the sequence has ground truth.
 
-Other benchmarks load it by path (benchmarks/ is not a package):
+Other benchmarks import it as a module of the package:
 
-    classical = load_module()  # or importlib on this file
+    from benchmarks import classical
     result = classical.run_classical(Sequence(path).resized(320, 240))
 
 Convention: poses are c2w 4x4 (OpenCV axes), metres; the first frame starts at its
@@ -21,12 +21,10 @@ ground-truth pose when there is one (as `slam run` does), identity otherwise.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import open3d as o3d
@@ -154,19 +152,6 @@ def ate_rmse(seq: Sequence, traj: Trajectory) -> float | None:
     """ATE RMSE (m, rigid alignment) of `traj` against the sequence's ground truth."""
     gt = seq.gt_trajectory()
     return None if gt is None else ate(gt, traj).rmse
-
-
-def load_module() -> ModuleType:
-    """This file as a module, for other benchmarks (benchmarks/ is not a package)."""
-    name = "benchmarks_classical"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, Path(__file__))
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def parse_size(text: str | None) -> tuple[int, int] | None:

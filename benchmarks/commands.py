@@ -1,12 +1,12 @@
 """The product's commands on the bundled sample, each timed from a fresh process (issue 17),
 and the cost per frame of every preset (the README's preset table).
 
-    python benchmarks/commands.py                  # the command table
-    python benchmarks/commands.py --presets        # also the preset table (slow: the
+    python -m benchmarks.commands                  # the command table
+    python -m benchmarks.commands --presets        # also the preset table (slow: the
                                                    # Co-SLAM presets' first frames)
-    python benchmarks/commands.py --skip demo      # leave a command out
-    python benchmarks/commands.py --repeat 5       # the evaluations 5 times: their median
-    python benchmarks/commands.py --skip run --skip demo --skip help --presets --preset quick
+    python -m benchmarks.commands --skip demo      # leave a command out
+    python -m benchmarks.commands --repeat 5       # the evaluations 5 times: their median
+    python -m benchmarks.commands --skip run --skip demo --skip help --presets --preset quick
 
 Commands, in order, in a fresh working folder (so `slam run`'s default run folder is new):
 `slam --help`; `slam run --decoder swish-selu-mish --hidden 32` (no sequence: sample_data/,
@@ -37,8 +37,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "sample_data"
+from benchmarks.common import ROOT, SAMPLE
+
 BIN = Path(sys.executable).parent
 TARGETS = {"run": 60.0, "eval-mesh": 15.0, "eval-run": 20.0, "demo": 60.0, "help": 1.0}
 

@@ -11,11 +11,11 @@ shortcuts against their references, on a run folder and on the Replica office0 s
 
 Cases: RUN (a run folder with mesh.ply whose sequence has gt_mesh.ply, e.g. the demo's);
 `--replica`: ../shared/data/replica_office0_4frames' office0 mesh as GT, the perturbed copy of
-benchmarks/eval_speed.py as the reconstruction, 200 of its 2000 cameras (1200x680).
+benchmarks.eval_speed as the reconstruction, 200 of its 2000 cameras (1200x680).
 CPU seconds are the process' (all threads).
 
-    python benchmarks/eval_agreement.py [RUN] [--replica] [--seeds 3] [--views 1000]
-    python benchmarks/eval_agreement.py RUN --seeds 0     # the culling table alone
+    python -m benchmarks.eval_agreement [RUN] [--replica] [--seeds 3] [--views 1000]
+    python -m benchmarks.eval_agreement RUN --seeds 0     # the culling table alone
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import TypeVar
 
 import numpy as np
 
+from benchmarks.eval_speed import OFFICE0_INTRINSICS, REPLICA, perturbed
 from slamcore.config import EvalConfig
 from slamcore.eval.depth import depth_l1
 from slamcore.eval.reconstruction import reconstruction_metrics
@@ -39,8 +40,6 @@ from slamcore.mesh.cull import in_some_frustum, subsample_cameras, visible_verti
 from slamcore.mesh.faces import keep_faces, subdivide
 from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras, sequence_of
 
-ROOT = Path(__file__).resolve().parents[1]
-REPLICA = ROOT.parent / "shared" / "data" / "replica_office0_4frames"
 T = TypeVar("T")
 
 
@@ -112,13 +111,10 @@ def run_case(run: Path, seeds: int, views: int) -> None:
 
 
 def replica_case(seeds: int, views: int) -> None:
-    from eval_speed import perturbed  # benchmarks/ is the script's folder
-
     gt = read_ply(REPLICA / "office0_mesh.ply")
     poses = read_matrix_rows(REPLICA / "office0" / "traj.txt")
-    intr = Intrinsics(width=1200, height=680, fx=600.0, fy=600.0, cx=599.5, cy=339.5)
     compare_case("Replica office0 stand-in (200 of 2000 cameras)", perturbed(gt), gt, poses,
-                 intr, seeds, views)
+                 OFFICE0_INTRINSICS, seeds, views)
 
 
 def main() -> None:

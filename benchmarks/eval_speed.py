@@ -14,7 +14,7 @@ and of each phase (CPU: the process' CPU time over all threads, which load from 
 does not inflate; on an idle 2-core machine the wall time is about CPU / 2 for the parallel
 phases). The machine is shared: wall-clock figures are pessimistic.
 
-    nice -n 10 python benchmarks/eval_speed.py [--cases replica,sample] [--views N]
+    nice -n 10 python -m benchmarks.eval_speed [--cases replica,sample] [--views N]
 """
 
 from __future__ import annotations
@@ -28,18 +28,19 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import DATA, SAMPLE
 from slamcore.config import EvalConfig
 from slamcore.formats.ply import read_ply, write_ply
-from slamcore.formats.trajectory import read_matrix_rows, read_tum
+from slamcore.formats.trajectory import Trajectory, read_matrix_rows, write_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.utils.runtime import Timer
 from slamcore.workflows.evaluate.evaluate import evaluate_files
-from slamcore.workflows.evaluate.inputs import CullCameras, read_sequence_info
+from slamcore.workflows.evaluate.inputs import CullCameras, read_sequence_info, run_cameras
 
-ROOT = Path(__file__).resolve().parents[1]
-REPLICA = ROOT.parent / "shared" / "data" / "replica_office0_4frames"
-SAMPLE = ROOT / "sample_data"
+REPLICA = DATA / "replica_office0_4frames"
+#: Replica's camera (1200x680, f 600), as `slam prepare MESH --trajectory` renders it.
+OFFICE0_INTRINSICS = Intrinsics(width=1200, height=680, fx=600.0, fy=600.0, cx=599.5, cy=339.5)
 VIEWS = 1000
 PHASES = ("culling", "icp", "samples_kdtree", "view_sampling", "depth_views", "error_plot")
 
@@ -84,8 +85,12 @@ def replica_case(tmp: Path) -> list[str]:
     gt_path = REPLICA / "office0_mesh.ply"
     rec_path = write_ply(tmp / "office0_perturbed.ply", perturbed(read_ply(gt_path)))
     poses = read_matrix_rows(REPLICA / "office0" / "traj.txt")
-    intr = Intrinsics(width=1200, height=680, fx=600.0, fy=600.0, cx=599.5, cy=339.5)
-    cameras = CullCameras(poses=poses, intrinsics=intr)
+    # Co-SLAM's protocol culls a fixed ground truth with the whole trajectory, kept beside
+    # its sequence: here a scratch folder stands for it (the shared data stays read-only).
+    whole = write_tum(tmp / "office0" / "groundtruth.tum",
+                      Trajectory(np.arange(len(poses), dtype=np.float64), poses))
+    cameras = CullCameras(poses=poses, intrinsics=OFFICE0_INTRINSICS, sequence=tmp / "office0",
+                          whole_traj=whole)
     cfg = dataclasses.replace(EvalConfig(), protocol="coslam", view_box="replica", n_views=VIEWS)
     out = tmp / "replica"
     rows = [_run("replica office0, 2000 cameras", rec_path, gt_path, cfg, out, cameras)]
@@ -98,7 +103,7 @@ def sample_case(tmp: Path) -> list[str]:
     rec_path = write_ply(tmp / "sample_perturbed.ply", perturbed(read_ply(gt_path)))
     info = read_sequence_info(SAMPLE)
     assert info.intrinsics is not None and info.gt_traj is not None
-    cameras = CullCameras(poses=read_tum(info.gt_traj).poses, intrinsics=info.intrinsics)
+    cameras = run_cameras(info, None, EvalConfig())  # the sequence's, as `slam eval RUN`
     rows = []
     for protocol in ("own", "coslam"):
         cfg = dataclasses.replace(EvalConfig(), protocol=protocol, n_views=VIEWS)

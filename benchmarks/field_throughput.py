@@ -5,7 +5,7 @@ colour decoders (hidden 32, 2 layers, ReLU); 65,536 random points in a 6 m bound
 all parameters and to the points. Prints points/s per backend, the cpp/torch ratio and the share
 of time spent in the encodings vs the MLPs. Target (issue 3): cpp >= 1M points/s, >= 6x torch.
 
-    python benchmarks/field_throughput.py [--threads 2] [--points 65536] [--repeats 5] [--bf16]
+    python -m benchmarks.field_throughput [--threads 2] [--points 65536] [--repeats 5] [--bf16]
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """Issue 13's tracking levers, each alone and combined, beside Open3D's frame-to-frame RGB-D
 odometry on the same frames, in one process (so the fps ratios share the machine's load):
 
-    python benchmarks/levers.py --case xyz --base realtime
-    python benchmarks/levers.py --case rpy --base realtime --lever odometry --lever loops
-    python benchmarks/levers.py --case synthetic --frames 100 --base synthetic
-    python benchmarks/levers.py --sequence PREPARED_DIR --base realtime   (any prepared folder,
+    python -m benchmarks.levers --case xyz --base realtime
+    python -m benchmarks.levers --case rpy --base realtime --lever odometry --lever loops
+    python -m benchmarks.levers --case synthetic --frames 100 --base synthetic
+    python -m benchmarks.levers --sequence PREPARED_DIR --base realtime   (any prepared folder,
         e.g. Replica office0 rendered along its real path by `slam prepare MESH --trajectory`)
 
 Levers (config overrides on the case's preset; `--base realtime` is `slam run --realtime
@@ -24,15 +24,15 @@ import sys
 import tempfile
 from pathlib import Path
 
+from benchmarks import speed
+from benchmarks.common import cm, prepared_sequence, text_table
+from benchmarks.tracking_quality import CASES
 from slamcore.config import SmoothingConfig, build_config
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import read_tum
 from slamcore.slam.smoothing import smooth_trajectory
 from slamcore.workflows.run.inputs import dataset_preset, suggest_realtime_preset
-
-sys.path.insert(0, str(Path(__file__).parent))
-from tracking_quality import CASES, load_speed
 
 LEVERS: dict[str, list[str]] = {
     "preset": [],
@@ -72,7 +72,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", dest="sets", action="append", default=[])
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    speed = load_speed()
     out = args.out or Path(tempfile.mkdtemp(prefix="slam-levers-"))
     if args.sequence is not None:
         seq, preset, name = args.sequence, dataset_preset(args.sequence), args.sequence.name
@@ -81,28 +80,27 @@ def main(argv: list[str] | None = None) -> int:
         source, preset, _, default_frames = CASES[args.case]
         frames, name = args.frames or default_frames, args.case
         size = args.size or ("640x480" if source == "synthetic" else None)
-        seq = speed.prepare_sequence(source, out / "sequences" / f"{name}_{frames}_{size}",
-                                     frames, size, noise=True)
+        seq = prepared_sequence(source, frames, size, noise=True)
     cfg_eval = speed.eval_config(0, "none")
     extra = speed.REALTIME if args.base == "realtime" else []
     base = {"case": preset, "realtime": suggest_realtime_preset(seq)}.get(args.base, args.base)
     peer = speed.run_peer(seq, out / "runs", cfg_eval, 5.0, mesh=False)
-    cells = [["open3d", str(peer.frames), speed.cm(peer.metrics.ate_rmse_m),
+    cells = [["open3d", str(peer.frames), cm(peer.metrics.ate_rmse_m),
               f"{peer.fps:.2f}", "0", "1.00", "1.00"]]
     smoothing = build_config(base, overrides=extra + args.sets).smoothing
     peer_smooth = smoothed_ate(seq, out / "runs" / "open3d" / "poses.tum", smoothing)
-    cells.append(["open3d+smooth", str(peer.frames), speed.cm(peer_smooth), f"{peer.fps:.2f}",
+    cells.append(["open3d+smooth", str(peer.frames), cm(peer_smooth), f"{peer.fps:.2f}",
                   "0", "-", "1.00"])
     for lever in args.lever or ["preset", "sdf", "loops", "sdf+loops"]:
         cfg = build_config(base, overrides=extra + LEVERS[lever] + args.sets)
         r = speed.run_neural(lever, seq, cfg, out / "runs", cfg_eval, mesh=False)
         ate, ref = r.metrics.ate_rmse_m, peer.metrics.ate_rmse_m
-        cells.append([lever, str(r.frames), speed.cm(ate), f"{r.fps:.2f}", str(r.lost),
+        cells.append([lever, str(r.frames), cm(ate), f"{r.fps:.2f}", str(r.lost),
                       f"{ate / ref:.2f}" if ate and ref else "-", f"{r.fps / peer.fps:.2f}"])
-        print(speed.format_table(COLUMNS, cells[-1:]), flush=True)
+        print(text_table(COLUMNS, cells[-1:]), flush=True)
     print()
     print(f"case {name} ({frames} frames), base {base} {' '.join(extra)}")
-    print(speed.format_table(COLUMNS, cells))
+    print(text_table(COLUMNS, cells))
     print(f"outputs in {out}; the machine is shared: fps figures are pessimistic")
     return 0
 

@@ -8,7 +8,7 @@
    depth-guided samples (as during training and in Co-SLAM's evaluation) and with 256 uniform
    samples only (no knowledge of the measured depth).
 
-    python benchmarks/mapping_quality.py [--frames 200] [--size 640x480] [--scene warehouse]
+    python -m benchmarks.mapping_quality [--frames 200] [--size 640x480] [--scene warehouse]
         [--preset synthetic] [--tum-preset tum] [--out bench-out/mapping] [--skip-tum]
         [--skip-synthetic] [--tum-stride 4]
 """
@@ -22,22 +22,17 @@ from pathlib import Path
 
 import torch
 
+from benchmarks.common import BENCH_OUT, DATA, prepared_sequence
 from slamcore.checkpoint import RunFolder
 from slamcore.config import EvalConfig, build_config
 from slamcore.render.renderer import render_image
 from slamcore.workflows.evaluate.evaluate import evaluate_run
 from slamcore.workflows.mesh import load_field, mesh_run
-from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from slamcore.workflows.run.slam import SlamJob, run_job
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
 
 def synthetic_mapping(args: argparse.Namespace, out: Path) -> dict[str, float]:
-    seq = out / f"synthetic-{args.scene}-{args.frames}"
-    if not (seq / "sequence.json").exists():
-        prepare("synthetic", seq, options=PrepareOptions(frames=str(args.frames), resize=args.size,
-                                                         scene=args.scene, seed=0))
+    seq = prepared_sequence("synthetic", args.frames, args.size, noise=False, scene=args.scene)
     run = out / f"map-{args.scene}-{args.frames}-{args.preset}"
     start = time.perf_counter()
     summary = run_job(SlamJob(seq, run, build_config(args.preset), "map"))
@@ -82,12 +77,9 @@ def training_depth_l1(run: Path, uniform: int | None, stride: int) -> float:
 
 
 def tum_depth(args: argparse.Namespace, out: Path) -> dict[str, float]:
-    src = DATA / "tum_fr1_xyz_37"
-    if not src.is_dir():
+    if not (DATA / "tum_fr1_xyz_37").is_dir():
         return {}
-    seq = out / "tum_fr1_xyz_37"
-    if not (seq / "sequence.json").exists():
-        prepare(src, seq)
+    seq = prepared_sequence("tum_fr1_xyz_37")
     run = out / f"map-tum-xyz-{args.tum_preset}"
     summary = run_job(SlamJob(seq, run, build_config(args.tum_preset), "map"))
     return {"frames": summary.frames, "map_s": summary.duration_s,
@@ -107,7 +99,7 @@ def main() -> None:
                         help="depth-L1 virtual views of the own protocol (coslam: its 1000)")
     parser.add_argument("--protocols", default="own",
                         help="evaluation protocols of the map, comma-separated: own,coslam")
-    parser.add_argument("--out", type=Path, default=Path("bench-out/mapping"))
+    parser.add_argument("--out", type=Path, default=BENCH_OUT / "mapping")
     parser.add_argument("--skip-tum", action="store_true")
     parser.add_argument("--tum-stride", type=int, default=4,
                         help="depth L1 on every N-th pixel in both directions (1: all; 4 "

@@ -3,7 +3,7 @@ true layout (data/synthetic/footprint.py): occupied/free agreement over the cell
 calls known, at 5 cm cells, for each run folder given (its mesh.ply and poses.tum); and, as
 a reference without a reconstruction, the sequence's depth back-projected with GT poses.
 
-    nice -n 10 python benchmarks/occupancy_accuracy.py RUN [RUN ...] [--scene warehouse]
+    nice -n 10 python -m benchmarks.occupancy_accuracy RUN [RUN ...] [--scene warehouse]
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """How OpenMP's idle threads wait, and what it costs `slam run`: the whole command in a fresh
 process per setting (GNU OpenMP reads its settings once, when torch loads it), alternated.
 
-    python benchmarks/openmp_wait.py [SEQUENCE] [--runs 2] [--concurrent 1]
+    python -m benchmarks.openmp_wait [SEQUENCE] [--runs 2] [--concurrent 1]
                                      [--setting passive --setting 30000 ...] [--out DIR]
 
 SEQUENCE: a prepared folder, or a dataset `slam prepare` reads (default: TUM fr1/rpy, 150
@@ -28,13 +28,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from benchmarks.common import DATA, prepared_sequence
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import read_tum
 from slamcore.workflows.openmp import WAIT_VARIABLES
-from slamcore.workflows.prepare.prepare import prepare
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SLAM = Path(sys.executable).parent / "slam"
 
 
@@ -100,9 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     settings = args.setting or ["passive", "default"]
     out = args.out or Path(tempfile.mkdtemp(prefix="slam-openmp-"))
-    seq = args.sequence
-    if not (seq / "sequence.json").is_file():
-        seq = prepare(seq, out / "sequence").sequence_dir
+    seq = prepared_sequence(args.sequence)
     results: dict[str, list[RunFigures]] = {s: [] for s in settings}
     for r in range(args.runs):
         for setting in settings:

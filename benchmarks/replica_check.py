@@ -1,7 +1,7 @@
 """Reality check of mesh-rendered sequences: Replica office0 rendered from its (decimated)
 mesh at the real camera poses, against the 4 real frames of ../shared/data/replica_office0_4frames.
 
-    python benchmarks/replica_check.py [--data ../shared/data/replica_office0_4frames]
+    python -m benchmarks.replica_check [--data ../shared/data/replica_office0_4frames]
 
 Renders frames 0-3 through `slam prepare MESH --trajectory traj.txt --frames 0:4` (the
 workflow, PNG quantisation included), reads them back with the sequence reader and the real
@@ -21,11 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import DATA
 from slamcore.data.parsers import PARSERS, ParserOptions
 from slamcore.data.sequence import Sequence
 from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "replica_office0_4frames"
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -60,7 +59,7 @@ def compare(data: Path, cx: float, cy: float) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=DATA)
+    parser.add_argument("--data", type=Path, default=DATA / "replica_office0_4frames")
     args = parser.parse_args()
     print("| cx, cy | frame | depth |diff| median (mm) | 90th pct (mm) | valid in both (%) "
           "| colour PSNR (dB) |")

@@ -2,7 +2,7 @@
 
   (a) `slam run` at the Co-SLAM budget (the sequence's dataset preset: `tum` or `synthetic`),
   (b) `slam run --realtime --offline` (the `realtime` preset: as fast as it can, no drops),
-  (c) Open3D's classical pipeline: frame-to-frame RGB-D odometry + TSDF (benchmarks/classical.py).
+  (c) Open3D's classical pipeline: frame-to-frame RGB-D odometry + TSDF (benchmarks.classical).
 
 Prints frames per second (the frame loop's own timing, timing.json's `fps`: frame loading
 and the first frame's mapping included; "fps>0" leaves the first frame out,
@@ -10,34 +10,34 @@ and the first frame's mapping included; "fps>0" leaves the first frame out,
 metrics when the sequence has a ground-truth mesh (accuracy, completion, ratio, depth L1),
 the ratios (b)/(c) and (b)/(a) of fps, and the device.
 
-    python benchmarks/speed.py                         # TUM fr1/rpy, 320x240, first 40 frames
-    python benchmarks/speed.py --sequence synthetic    # generator's warehouse with --noise
-    python benchmarks/speed.py --frames 150            # the whole TUM sequence (slow: see below)
-    python benchmarks/speed.py --skip coslam           # only (b) and (c)
-    python benchmarks/speed.py --sequence MESH.ply --trajectory traj.txt --size 320x181
+    python -m benchmarks.speed                         # TUM fr1/rpy, 320x240, first 40 frames
+    python -m benchmarks.speed --sequence synthetic    # generator's warehouse with --noise
+    python -m benchmarks.speed --frames 150            # the whole TUM sequence (slow: see below)
+    python -m benchmarks.speed --skip coslam           # only (b) and (c)
+    python -m benchmarks.speed --sequence MESH.ply --trajectory traj.txt --size 320x181
                                                        # a sequence rendered from a mesh
 
 The Co-SLAM budget is slow on a CPU (about 1 s per frame plus 1000 first-frame iterations
 for TUM on 2 cores), so `--frames` cuts the sequence for all three methods; the default (40)
 keeps the whole benchmark within about 10-15 minutes on 2 idle cores. Sequences are prepared
-into OUT (default: a temporary folder) with slamcore.workflows.prepare.prepare.
+once into bench-out/sequences/ (benchmarks.common.prepared_sequence); runs go to OUT (default:
+a temporary folder).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 from typing import get_args
 
-import numpy as np
 import torch
 
+from benchmarks import classical
+from benchmarks.common import cm, prepared_sequence, text_table
 from slamcore.config import EvalConfig, SlamConfig, build_config
 from slamcore.config.sections import CullMode
 from slamcore.data.sequence import Sequence
@@ -46,25 +46,12 @@ from slamcore.utils.runtime import device_name
 from slamcore.workflows.evaluate.evaluate import evaluate_files
 from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras
 from slamcore.workflows.mesh import mesh_run
-from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from slamcore.workflows.run.inputs import dataset_preset, suggest_realtime_preset
 from slamcore.workflows.run.slam import SlamJob, run_job
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 REALTIME = ["realtime.enabled=true", "realtime.offline=true"]
 #: (a) is Co-SLAM's budget, which stops with the last mapping step (no final refinement).
 COSLAM = ["mapping.final_iterations=0"]
-
-
-def load_benchmark(name: str) -> ModuleType:
-    """benchmarks/NAME.py as a module (benchmarks/ is not a package)."""
-    key = f"benchmarks_{name}"
-    if key not in sys.modules:
-        spec = importlib.util.spec_from_file_location(key, Path(__file__).with_name(f"{name}.py"))
-        assert spec is not None and spec.loader is not None
-        sys.modules[key] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules[key])
-    return sys.modules[key]
 
 
 @dataclass(frozen=True)
@@ -81,32 +68,6 @@ class MethodResult:
     dropped: int = 0
     device: str = ""
     note: str = ""
-
-
-# ---------------------------------------------------------------- sequences
-
-
-def prepare_sequence(source: str, out: Path, frames: int | None, size: str | None,
-                     noise: bool = True, scene: str = "warehouse", seed: int = 0,
-                     trajectory: Path | None = None) -> Path:
-    """A prepared sequence in `out`: "synthetic" (the generator, rendered at `size`), "tum"
-    (../shared/data/tum_fr1_rpy_150), a folder of ../shared/data, any dataset path, or a mesh
-    rendered along `trajectory`; cut to the first `frames` frames and resized to `size` (WxH).
-    Reused when already there."""
-    if (out / "sequence.json").is_file():
-        return out
-    if source == "synthetic":
-        opts = PrepareOptions(frames=str(frames or 100), resize=size, noise=noise,
-                              scene=scene, seed=seed)
-        return prepare("synthetic", out, options=opts).sequence_dir
-    path = Path(source)
-    if source == "tum":
-        path = DATA / "tum_fr1_rpy_150"
-    elif not path.exists() and (DATA / source).is_dir():
-        path = DATA / source
-    opts = PrepareOptions(frames=f"0:{frames}:1" if frames else None, resize=size, seed=seed,
-                          trajectory=trajectory)
-    return prepare(path, out, options=opts).sequence_dir
 
 
 # ---------------------------------------------------------------- evaluation
@@ -153,7 +114,6 @@ def run_neural(name: str, seq_dir: Path, cfg: SlamConfig, out_dir: Path, cfg_eva
 def run_peer(seq_dir: Path, out_dir: Path, cfg_eval: EvalConfig, tsdf_depth_max: float,
              mesh: bool = True, name: str = "open3d") -> MethodResult:
     """Open3D odometry + TSDF on the same prepared frames, evaluated like the runs."""
-    classical = load_benchmark("classical")
     opts = classical.ClassicalOptions(tsdf=mesh, tsdf_depth_max=tsdf_depth_max)
     result = classical.run_classical(Sequence(seq_dir), opts)
     written = classical.write_outputs(result, out_dir / name)
@@ -171,19 +131,6 @@ def run_peer(seq_dir: Path, out_dir: Path, cfg_eval: EvalConfig, tsdf_depth_max:
 # ---------------------------------------------------------------- report
 
 
-def cm(value: float | None) -> str:
-    return "-" if value is None or not np.isfinite(value) else f"{100 * value:.2f}"
-
-
-def format_table(columns: list[tuple[str, int]], cells: list[list[str]]) -> str:
-    """Fixed-width text table: (title, width) per column, first column left-aligned."""
-    def line(values: list[str]) -> str:
-        return "".join(v.ljust(w) if k == 0 else v.rjust(w)
-                       for k, (v, (_, w)) in enumerate(zip(values, columns)))
-    head = line([title for title, _ in columns])
-    return "\n".join([head, "-" * len(head), *(line(row) for row in cells)])
-
-
 COLUMNS = [("method", 12), ("frames", 7), ("fps", 8), ("fps>0", 8), ("time s", 9),
            ("ATE cm", 9), ("acc cm", 9), ("comp cm", 9), ("ratio %", 9), ("dL1 cm", 9),
            ("lost", 6), ("drop", 6)]
@@ -199,7 +146,7 @@ def table(rows: list[MethodResult]) -> str:
                       f"{r.duration_s:.1f}", cm(m.ate_rmse_m), cm(m.accuracy_m),
                       cm(m.completion_m), ratio, cm(m.depth_l1_m), str(r.lost),
                       str(r.dropped)])
-    return format_table(COLUMNS, cells)
+    return text_table(COLUMNS, cells)
 
 
 def ratios(rows: dict[str, MethodResult]) -> list[str]:
@@ -227,7 +174,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--trajectory", type=Path, default=None,
                     help="camera path when --sequence is a mesh (rendered, as `slam prepare "
                          "MESH --trajectory FILE`)")
-    ap.add_argument("--out", type=Path, default=None, help="folder for sequences and runs")
+    ap.add_argument("--out", type=Path, default=None, help="folder for the runs")
     ap.add_argument("--coslam-preset", default=None, help="(a)'s preset (default: from data)")
     ap.add_argument("--realtime-preset", default=None,
                     help="(b)'s preset (default: realtime-<dataset> when there is one, else "
@@ -249,9 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="slam-speed-"))
     tag = f"{Path(args.sequence).name}_{args.frames}_{args.size}"
-    seq_dir = prepare_sequence(args.sequence, out / "sequences" / tag, args.frames, args.size,
-                               noise=not args.no_noise, scene=args.scene,
-                               trajectory=args.trajectory)
+    seq_dir = prepared_sequence(args.sequence, args.frames, args.size, noise=not args.no_noise,
+                                scene=args.scene, trajectory=args.trajectory)
     seq = Sequence(seq_dir)
     rt_preset = args.realtime_preset or suggest_realtime_preset(seq_dir)
     coslam_cfg = build_config(args.coslam_preset or dataset_preset(seq_dir),

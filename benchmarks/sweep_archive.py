@@ -1,11 +1,11 @@
 """Archive or restore a sweep folder's results, whichever code version made the sweep.
 
-    python benchmarks/sweep_archive.py archive SWEEP_DIR RESULTS_DIR
-    python benchmarks/sweep_archive.py restore RESULTS_DIR SWEEP_DIR
+    python -m benchmarks.sweep_archive archive SWEEP_DIR RESULTS_DIR
+    python -m benchmarks.sweep_archive restore RESULTS_DIR SWEEP_DIR
 
-`thesis_tables.py --archive/--restore` do the same inside a study run; a study pinned at an
-older commit (one whose settings this code version would refuse to resume) is archived and
-restored with this script and run with its own commit's `thesis_tables.py`.
+A study pinned at an older commit (one whose settings this code version would refuse to
+resume) is archived and restored with this script and run with its own commit's code
+(benchmarks/results/ holds such an archive).
 """
 
 from __future__ import annotations

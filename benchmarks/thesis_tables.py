@@ -4,7 +4,8 @@ each, scored against the fixed culled ground truth of Co-SLAM's protocol, with t
 own column beside ours, the seed spread, Welch's p-value and the smallest difference the
 seeds could detect at 80 % power.
 
-    python benchmarks/thesis_tables.py [--work bench-out/thesis] [--seeds 3]
+    python -m benchmarks.thesis_tables [--work bench-out/thesis] [--seeds 3]
+    python benchmarks/thesis_tables.py ...     # the same (the pinned studies' spelling)
 
 Stages (each resumes; `--stage all`, the default, runs them in order):
 - `prepare`: office0 rendered from the Replica mesh along all 2000 poses at 1200x680
@@ -35,13 +36,15 @@ from pathlib import Path
 
 import numpy as np
 
+if not __package__:  # `python benchmarks/thesis_tables.py`, the pinned studies' command line
+    sys.path[0] = str(Path(__file__).resolve().parents[1])
+
+from benchmarks.common import BENCH_OUT, DATA, SHARED
 from slamcore.config import DecoderChoice, build_config
 from slamcore.errors import SlamError
 from slamcore.utils.atomic import atomic_write_text
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-OFFICE0 = SHARED / "data" / "replica_office0_4frames"
+OFFICE0 = DATA / "replica_office0_4frames"
 THESIS_NUMBERS = SHARED / "reference" / "thesis_numbers.md"
 
 #: Our variant of each Table 7.1 column (thesis label -> `--decoder`).
@@ -59,7 +62,7 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--work", type=Path, default=ROOT / "bench-out" / "thesis")
+    p.add_argument("--work", type=Path, default=BENCH_OUT / "thesis")
     p.add_argument("--sequence", type=Path, default=None,
                    help="a prepared office0 (default: WORK/office0-SIZE, prepared on the fly)")
     p.add_argument("--size", default="1200x680", help="render size WxH (Co-SLAM's: 1200x680)")

@@ -7,9 +7,9 @@ odometry (open3d.t.pipelines.odometry, point-to-plane) on the same frames:
 | rpy       | ../shared/data/tum_fr1_rpy_150 (fast rotation) | tum     | < 3 cm          |
 | xyz       | ../shared/data/tum_fr1_xyz_37              | tum       | < 1.5 cm        |
 
-    python benchmarks/tracking_quality.py                      # all three, Co-SLAM budget
-    python benchmarks/tracking_quality.py --only xyz --frames 10 --set mapping.first_iterations=50
-    python benchmarks/tracking_quality.py --realtime           # add the realtime preset's ATE
+    python -m benchmarks.tracking_quality                      # all three, Co-SLAM budget
+    python -m benchmarks.tracking_quality --only xyz --frames 10 --set mapping.first_iterations=50
+    python -m benchmarks.tracking_quality --realtime           # add the realtime preset's ATE
 
 Frames are read at their prepared size (TUM 640x480; the synthetic sequence is rendered at
 --size, default 640x480). The Co-SLAM budget is slow on a CPU (TUM: 1000 first-frame
@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
 import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 
+from benchmarks import speed
+from benchmarks.common import cm, prepared_sequence, text_table
 from slamcore.config import build_config
 from slamcore.workflows.run.inputs import suggest_realtime_preset
 
@@ -36,17 +36,6 @@ CASES = {  # name: (source, preset, target ATE m, default frames)
     "rpy": ("tum_fr1_rpy_150", "tum", 0.030, 150),
     "xyz": ("tum_fr1_xyz_37", "tum", 0.015, 37),
 }
-
-
-def load_speed() -> ModuleType:
-    """benchmarks/speed.py as a module (benchmarks/ is not a package)."""
-    if "benchmarks_speed" not in sys.modules:
-        path = Path(__file__).with_name("speed.py")
-        spec = importlib.util.spec_from_file_location("benchmarks_speed", path)
-        assert spec is not None and spec.loader is not None
-        sys.modules["benchmarks_speed"] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules["benchmarks_speed"])
-    return sys.modules["benchmarks_speed"]
 
 
 @dataclass(frozen=True)
@@ -74,25 +63,22 @@ COLUMNS = [("case", 10), ("preset", 10), ("frames", 7), ("ATE cm", 9), ("target"
 
 def table(rows: list[CaseResult]) -> str:
     """One row per case: the SLAM run's ATE against its target, Open3D's beside it."""
-    speed = load_speed()
     cells = []
     for r in rows:
         met = "-" if r.ate_m is None else ("yes" if r.ate_m < r.target_m else "no")
         rt_fps = "-" if r.realtime_fps is None else f"{r.realtime_fps:.2f}"
-        cells.append([r.name, r.preset, str(r.frames), speed.cm(r.ate_m),
-                      f"< {100 * r.target_m:g}", met, speed.cm(r.peer_ate_m),
-                      speed.cm(r.realtime_ate_m), f"{r.fps:.2f}", f"{r.peer_fps:.1f}", rt_fps,
+        cells.append([r.name, r.preset, str(r.frames), cm(r.ate_m),
+                      f"< {100 * r.target_m:g}", met, cm(r.peer_ate_m),
+                      cm(r.realtime_ate_m), f"{r.fps:.2f}", f"{r.peer_fps:.1f}", rt_fps,
                       str(r.lost)])
-    return speed.format_table(COLUMNS, cells)
+    return text_table(COLUMNS, cells)
 
 
 def run_case(name: str, args: argparse.Namespace, out: Path) -> CaseResult:
-    speed = load_speed()
     source, preset, target, default_frames = CASES[name]
     frames = args.frames or default_frames
     size = args.size if source == "synthetic" else args.tum_size
-    seq_dir = speed.prepare_sequence(source, out / "sequences" / f"{name}_{frames}_{size}",
-                                     frames, size, noise=True, scene=args.scene)
+    seq_dir = prepared_sequence(source, frames, size, noise=True, scene=args.scene)
     runs = out / "runs" / f"{name}_{frames}_{size}"
     cfg_eval = speed.eval_config(0, "none")
     cfg = build_config(args.preset or preset, overrides=args.sets)

@@ -8,7 +8,8 @@ import pytest
 
 from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+#: The data shared beside the checkout (DESIGN.md section 8), read-only.
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 @pytest.fixture(scope="session")

@@ -105,6 +105,31 @@ def test_slamcore_layering(path: Path) -> None:
     assert not bad, f"slamcore.{package} may not import {sorted(bad)}"
 
 
+BENCH_FILES = sorted((ROOT / "benchmarks").glob("*.py"))
+
+
+@pytest.mark.parametrize("path", BENCH_FILES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_benchmarks_import_only_the_library_and_themselves(path: Path) -> None:
+    names = _imports(path)
+    bad = [n for n in names if n.split(".")[0] in ("cli", "tests")]
+    assert not bad, f"{path.name} may import slamcore and benchmarks only, not {bad}"
+    source = path.read_text()
+    assert "spec_from_file_location" not in source, f"{path.name}: import benchmarks.NAME"
+    if path.name != "thesis_tables.py":  # its guarded bootstrap: the pinned studies' spelling
+        assert "sys.path" not in source, f"{path.name}: run as python -m benchmarks.NAME"
+
+
+@pytest.mark.parametrize("path", [*LIB_FILES, *sorted((ROOT / "cli").rglob("*.py"))],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_the_library_and_the_cli_never_import_benchmarks(path: Path) -> None:
+    assert not any(n.split(".")[0] == "benchmarks" for n in _imports(path)), path
+
+
+def test_the_shared_data_path_is_spelled_once_in_the_benchmarks() -> None:
+    spelled = [p.name for p in BENCH_FILES if '"shared"' in p.read_text()]
+    assert spelled == ["common.py"], spelled
+
+
 def test_config_does_not_import_torch() -> None:
     for path in (ROOT / "slamcore" / "config").rglob("*.py"):
         assert not any(n.split(".")[0] == "torch" for n in _imports(path)), path

@@ -11,8 +11,8 @@ from typer.testing import CliRunner, Result
 import tests.data.raw_builders as rb
 from cli.app import app
 from slamcore.data.sequence import Sequence
+from tests.conftest import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 TUM = DATA / "tum_fr1_xyz_37"
 CAM = ["--fx", "20", "--fy", "20", "--cx", "7.5", "--cy", "5.5"]
 

@@ -19,9 +19,9 @@ from slamcore.formats.trajectory import read_matrix_rows, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.rays import backproject
 from slamcore.workflows.prepare.prepare import prepare
+from tests.conftest import DATA
 from tests.present import present
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 TUM = DATA / "tum_fr1_xyz_37"
 REPLICA = DATA / "replica_office0_4frames"
 

@@ -14,8 +14,7 @@ from slamcore.errors import EvaluationError
 from slamcore.eval.trajectory import associate, ate, rpe
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.geometry.quaternion import pose_from_tq, quat_to_matrix
-
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+from tests.conftest import DATA
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:

@@ -11,6 +11,7 @@ from slamcore.geometry.meshdata import TriangleMesh
 from slamcore.mesh.cull import cull_mesh, visible_vertices
 from slamcore.mesh.faces import subdivide
 from slamcore.mesh.raycast import project, ray_depth, raycasting_scene, render_depth
+from tests.conftest import DATA
 
 INTR = Intrinsics(width=100, height=80, fx=100.0, fy=100.0, cx=49.5, cy=39.5)
 
@@ -110,12 +111,11 @@ def test_none_keeps_the_mesh_and_bad_inputs_are_errors() -> None:
 
 
 def test_real_replica_mesh_occlusion_is_a_subset_of_frustum() -> None:
-    from pathlib import Path
 
     from slamcore.formats.ply import read_ply
     from slamcore.formats.trajectory import read_matrix_rows
 
-    data = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+    data = DATA
     data = data / "replica_office0_4frames"
     if not (data / "office0_mesh.ply").exists():
         pytest.skip("shared Replica data not present")
