@@ -24,6 +24,7 @@ def _fake_bin(tmp: Path, ldconfig_output: str) -> str:
     return f"{tmp}:/usr/bin:/bin"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the check is for Linux")
 @pytest.mark.parametrize("script", ["scripts/demo", "scripts/test"])
 def test_missing_libusb_prints_the_install_command(tmp_path: Path, script: str) -> None:
@@ -36,6 +37,7 @@ def test_missing_libusb_prints_the_install_command(tmp_path: Path, script: str) 
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_present_libusb_passes_the_check(tmp_path: Path) -> None:
     env = {**os.environ,
            "PATH": _fake_bin(tmp_path / "bin", "libusb-1.0.so.0 (libc6,x86-64) => /lib\n")}
@@ -44,6 +46,7 @@ def test_present_libusb_passes_the_check(tmp_path: Path) -> None:
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
 
+@pytest.mark.slow
 def test_present_libusb_passes_under_pipefail_with_a_long_cache(tmp_path: Path) -> None:
     """`.ci/run` sources the check with `set -o pipefail`: a `grep -q` that stops reading at
     an early match made `ldconfig` die of SIGPIPE there, and the check failed at random."""

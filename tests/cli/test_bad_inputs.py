@@ -331,6 +331,7 @@ def test_the_table_is_large_and_ids_are_unique() -> None:
     assert len(CASES) >= 40 and len({c.id for c in CASES}) == len(CASES)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_bad_input_is_one_clear_line(case: Case, outcomes: dict[str, Outcome]) -> None:
     got = outcomes[case.id]
@@ -359,6 +360,7 @@ def _executable(case: Case, tmp: Path) -> subprocess.CompletedProcess[str]:
     return slam(*command.args, cwd=command.cwd, env=command.env)
 
 
+@pytest.mark.slow
 def test_a_fork_answers_as_the_executable_does(tmp_path: Path) -> None:
     cases = [c for c in CASES if c.id in PARITY]
     assert len(cases) == len(PARITY)
@@ -385,6 +387,7 @@ main()
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("debug", ["", "flag", "env"])
 def test_an_unexpected_error_is_one_line_and_debug_shows_the_traceback(
         tmp_path: Path, debug: str) -> None:

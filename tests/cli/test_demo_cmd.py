@@ -30,6 +30,7 @@ def _row(table: str, name: str) -> float:
     raise AssertionError(f"no row '{name}' in:\n{table}")
 
 
+@pytest.mark.slow
 def test_demo_runs_meshes_evaluates_and_prints_the_headline(tmp_path: Path) -> None:
     run = tmp_path / "demo"
     result = slam("demo", "-o", str(run), *CHEAP, timeout=600)

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from cli.app import app
@@ -58,6 +59,7 @@ def test_eval_mesh_alone_culled_by_a_sequence_with_ground_truth(tmp_path: Path) 
     assert data["detail"]["reconstruction"]["cull"] == "occlusion"
 
 
+@pytest.mark.slow
 def test_eval_compare(tmp_path: Path) -> None:
     seq = make_sequence(tmp_path)
     runs = [make_run(tmp_path, seq, f"r{k}", noise=0.01 * (k + 1), offset=0.0) for k in range(2)]
@@ -83,6 +85,7 @@ def test_user_errors_are_one_red_line(tmp_path: Path) -> None:
     assert _invoke(str(tmp_path / "no_run_dir")).exit_code == 1
 
 
+@pytest.mark.slow
 def test_protocol_and_bare_mesh_through_a_real_slam_process(tmp_path: Path) -> None:
     """An unknown protocol is one red line and exit 1; a bare mesh (no cameras) says in the
     warning and in the table that nothing was culled and that --sequence fixes it; the table

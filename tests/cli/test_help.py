@@ -37,6 +37,7 @@ def _help(*args: str) -> str:
     return " ".join(result.output.split())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [(), ("run",), ("eval",)])
 def test_help_imports_neither_torch_nor_open3d(args: tuple[str, ...]) -> None:
     proc = subprocess.run([sys.executable, "-c", PROBE, *args, "--help"], capture_output=True,

@@ -23,6 +23,7 @@ def _flat(text: str) -> str:
     return " ".join(text.split())
 
 
+@pytest.mark.slow
 def test_user_paths_with_brackets_are_printed_verbatim(tmp_path: Path) -> None:
     out = tmp_path / "seq[v1]"
     made = slam("prepare", "synthetic", "--frames", "3", "--resize", "80x60", "-o", str(out))
@@ -34,6 +35,7 @@ def test_user_paths_with_brackets_are_printed_verbatim(tmp_path: Path) -> None:
     assert "office[cm]" in _flat(missing.stderr)
 
 
+@pytest.mark.slow
 def test_run_phases_ates_default_folder_and_a_finished_run(tiny_sequence: Path,
                                                           tmp_path: Path) -> None:
     args = ("run", str(tiny_sequence), "--preset", "tiny", "--set",
@@ -69,6 +71,7 @@ def test_run_phases_ates_default_folder_and_a_finished_run(tiny_sequence: Path,
     assert (tmp_path / "slam-out" / "warehouse" / "tiny-swish-selu-mish-h8").is_dir()
 
 
+@pytest.mark.slow
 def test_eval_table_keeps_units_and_reports_its_phases(tiny_sequence: Path,
                                                        tmp_path: Path) -> None:
     run = tmp_path / "run"
@@ -98,6 +101,7 @@ def _read_until(proc: subprocess.Popen[str], needle: str, timeout: float,
     raise AssertionError(f"{needle!r} not seen in: {seen}")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT")
 def test_ctrl_c_saves_every_frame_done_and_says_how_to_resume(tiny_sequence: Path,
                                                                tmp_path: Path) -> None:
@@ -147,6 +151,7 @@ def _refine_saved(err: str) -> list[int]:
             if line.startswith("refine ") and "saved " in line]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT")
 def test_ctrl_c_and_kill_during_the_refinement_resume_at_its_checkpoint(
         tiny_sequence: Path, tmp_path: Path) -> None:

@@ -34,6 +34,7 @@ def room(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return write_ply(folder / "room.ply", box_room()), traj
 
 
+@pytest.mark.slow
 def test_prints_what_it_wrote_and_reads_back(room: tuple[Path, Path], tmp_path: Path) -> None:
     mesh, traj = room
     out = tmp_path / "seq"
@@ -47,6 +48,7 @@ def test_prints_what_it_wrote_and_reads_back(room: tuple[Path, Path], tmp_path: 
     assert seq.meta.preprocessing.noise and len(seq) == 6
 
 
+@pytest.mark.slow
 def test_mesh_without_colours_renders_grey_and_warns(room: tuple[Path, Path],
                                                      tmp_path: Path) -> None:
     bare = box_room()
@@ -58,6 +60,7 @@ def test_mesh_without_colours_renders_grey_and_warns(room: tuple[Path, Path],
     np.testing.assert_allclose(rgb, 128 / 255, atol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["short", "non-rigid", "sees-nothing", "no-trajectory"])
 def test_bad_input_is_one_line_exit_1_nothing_left(case: str, room: tuple[Path, Path],
                                                    tmp_path: Path) -> None:

@@ -23,6 +23,7 @@ def tiny_run(tiny_sequence: Path, tmp_path_factory: pytest.TempPathFactory) -> P
     return run
 
 
+@pytest.mark.slow
 def test_render_at_the_run_poses_writes_images_and_a_video(tiny_run: Path, tmp_path: Path,
                                                            tiny_sequence: Path) -> None:
     out = tmp_path / "views"
@@ -41,6 +42,7 @@ def test_render_at_the_run_poses_writes_images_and_a_video(tiny_run: Path, tmp_p
     assert video.shape == (n, 30, 80, 3)  # colour | depth
 
 
+@pytest.mark.slow
 def test_flythrough_renders_between_keyframes(tiny_run: Path, tmp_path: Path) -> None:
     with np.load(tiny_run / "keyframes.npz") as kf:
         k = len(kf["poses"])
@@ -51,6 +53,7 @@ def test_flythrough_renders_between_keyframes(tiny_run: Path, tmp_path: Path) ->
     assert not (tmp_path / "normal").exists()
 
 
+@pytest.mark.slow
 def test_poses_outside_the_bounds_render_empty_with_a_warning(tiny_run: Path,
                                                               tmp_path: Path) -> None:
     traj = read_tum(tiny_run / "poses.tum")
@@ -65,6 +68,7 @@ def test_poses_outside_the_bounds_render_empty_with_a_warning(tiny_run: Path,
     assert read_rgb(tmp_path / "v" / "rgb" / "000000.png").max() > 0
 
 
+@pytest.mark.slow
 def test_a_run_without_a_field_is_one_line(tiny_run: Path, tmp_path: Path) -> None:
     bare = tmp_path / "bare"
     bare.mkdir()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from cli.app import app
@@ -32,6 +33,7 @@ def test_usage_errors_exit_2(tiny_sequence: Path, tmp_path: Path) -> None:
     assert result.exit_code == 1 and "valid:" in result.output
 
 
+@pytest.mark.slow
 def test_run_then_mesh_print_what_they_wrote(tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     result = runner.invoke(app, ["run", str(tiny_sequence), "-o", str(run), "--preset", "tiny",

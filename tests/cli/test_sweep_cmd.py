@@ -19,6 +19,7 @@ def _invoke(*args: str):  # type: ignore[no-untyped-def]
     return CliRunner().invoke(app, ["sweep", *args], catch_exceptions=False)
 
 
+@pytest.mark.slow
 def test_sweep_prints_the_table_and_the_paths(tiny_sequence: Path, tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     result = _invoke(str(tiny_sequence), "-o", str(out), "--decoders", "relu", *FAST)

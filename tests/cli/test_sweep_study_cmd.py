@@ -28,6 +28,7 @@ def _decoder(run: Path) -> tuple[int, int, int, int]:
     return d["sdf_hidden"], d["color_hidden"], d["sdf_layers"], d["color_layers"]
 
 
+@pytest.mark.slow
 def test_run_keeps_the_alt_presets_width_unless_a_flag_changes_it(tiny_sequence: Path,
                                                                    tmp_path: Path) -> None:
     own = _invoke("run", str(tiny_sequence), "-o", str(tmp_path / "own"), "--preset", "tiny",
@@ -41,6 +42,7 @@ def test_run_keeps_the_alt_presets_width_unless_a_flag_changes_it(tiny_sequence:
     assert _decoder(tmp_path / "flag") == (64, 64, 5, 2)
 
 
+@pytest.mark.slow
 def test_sweep_variants_and_report_only(tiny_sequence: Path, tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     result = _invoke("sweep", str(tiny_sequence), "-o", str(out), "--variants",
@@ -59,6 +61,7 @@ def test_sweep_variants_and_report_only(tiny_sequence: Path, tmp_path: Path) -> 
     assert "- relu-h32-s1: not run" in text
 
 
+@pytest.mark.slow
 def test_sweep_grid_takes_the_colour_flags(tiny_sequence: Path, tmp_path: Path) -> None:
     out = tmp_path / "grid"
     result = _invoke("sweep", str(tiny_sequence), "-o", str(out), "--decoders", "relu",

@@ -12,6 +12,7 @@ import pytest
 from tests.cli.slam_subprocess import slam
 
 
+@pytest.mark.slow
 def test_viewer_saves_a_stream_with_the_expected_entities(tiny_sequence: Path,
                                                           tmp_path: Path) -> None:
     pytest.importorskip("rerun", reason="rerun-sdk (the viewer extra) is not installed")
@@ -32,6 +33,7 @@ def test_viewer_saves_a_stream_with_the_expected_entities(tiny_sequence: Path,
     assert rgb_rows == 12  # one colour frame per processed frame
 
 
+@pytest.mark.slow
 def test_bad_viewer_values_are_one_line(tiny_sequence: Path, tmp_path: Path) -> None:
     result = slam("run", str(tiny_sequence), "-o", str(tmp_path / "r"), "--preset", "tiny",
                   "--viewer", "pangolin")
@@ -40,6 +42,7 @@ def test_bad_viewer_values_are_one_line(tiny_sequence: Path, tmp_path: Path) -> 
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_viewer_without_rerun_says_how_to_install_it(tiny_sequence: Path, tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     fake = tmp_path / "site" / "rerun"
@@ -52,6 +55,7 @@ def test_viewer_without_rerun_says_how_to_install_it(tiny_sequence: Path, tmp_pa
     assert "pip install rerun-sdk" in result.stderr
 
 
+@pytest.mark.slow
 def test_no_viewer_imports_no_rerun(tiny_sequence: Path, tmp_path: Path) -> None:
     code = (
         "import sys\n"

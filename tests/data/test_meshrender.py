@@ -190,6 +190,7 @@ def test_prepare_skips_frames_that_see_nothing(room: tuple[Path, Path, Trajector
     assert not (tmp_path / "none").exists()
 
 
+@pytest.mark.slow
 def test_rendered_office0_depth_matches_the_real_frame() -> None:
     """Within 1 mm median with the principal point at (599, 339), where the real frames'
     rays go (benchmarks/replica_check.py); Replica's published (599.5, 339.5) reads ~1.4 mm."""
@@ -215,6 +216,7 @@ def _peak_mib(run: Callable[[], object]) -> float:
         tracemalloc.stop()
 
 
+@pytest.mark.slow
 def test_prepare_streams_frames_to_disk(room: tuple[Path, Path, Trajectory],
                                         tmp_path: Path) -> None:
     """Peak memory does not grow with the frame count: 200 frames peak within 2 MiB of 20

@@ -44,6 +44,7 @@ def test_an_unreadable_frame_fails_only_when_asked_for(tiny_sequence: Path,
         _same(frames.frame(3), seq.frame(3))
 
 
+@pytest.mark.slow
 def test_the_wait_for_a_frame_counts_in_the_frame_rate(tiny_sequence: Path, tmp_path: Path,
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     import time

@@ -51,6 +51,7 @@ def replica_seq(tmp_path_factory: pytest.TempPathFactory) -> Sequence:
     return Sequence(prepare(REPLICA, tmp_path_factory.mktemp("rep") / "seq").sequence_dir)
 
 
+@pytest.mark.slow
 def test_tum_round_trip(tum_seq: Sequence) -> None:
     assert tum_seq.intrinsics == Intrinsics(640, 480, 517.3, 516.5, 318.6, 255.3)
     assert len(tum_seq) == 37 and tum_seq.meta.depth_scale == 5000.0
@@ -97,6 +98,7 @@ def test_tum_bounds_hold_the_points(tum_seq: Sequence) -> None:
     assert ((pts >= lo) & (pts <= hi)).all(axis=1).mean() > 0.99
 
 
+@pytest.mark.slow
 def test_replica_round_trip(replica_seq: Sequence) -> None:
     assert replica_seq.intrinsics == Intrinsics(1200, 680, 600.0, 600.0, 599.5, 339.5)
     assert len(replica_seq) == 4 and replica_seq.meta.depth_scale == 6553.5

@@ -56,6 +56,7 @@ def _check_equal_to_sample(seq_dir: Path, n: int, depth_mm: bool = False) -> Non
             assert np.array_equal(units, sample_units)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "spec"), [
     ("rec.bag", bb.BagSpec(colour="rgb8", pose="pose")),
     ("rec", bb.BagSpec(colour="bgr8", pose="odom")),
@@ -76,6 +77,7 @@ def test_millimetre_depth_round_trips_exactly(tmp_path: Path) -> None:
     _check_equal_to_sample(tmp_path / "seq", 3, depth_mm=True)
 
 
+@pytest.mark.slow
 def test_list_prints_topics_types_and_counts(tmp_path: Path) -> None:
     bag = bb.write_bag(tmp_path / "rec.mcap", bb.BagSpec(frames=4, pose="odom"))
     run = _slam("prepare", bag, "--list")
@@ -87,6 +89,7 @@ def test_list_prints_topics_types_and_counts(tmp_path: Path) -> None:
     assert [t.name for t in bag_topics(bag)] == sorted(line.split()[0] for line in lines)
 
 
+@pytest.mark.slow
 def test_no_image_topics_lists_what_the_bag_has(tmp_path: Path) -> None:
     bag = bb.write_bag(tmp_path / "noimg.bag", bb.BagSpec(images=False))
     err = _one_error_line(_slam("prepare", bag, "-o", tmp_path / "seq"))
@@ -95,12 +98,14 @@ def test_no_image_topics_lists_what_the_bag_has(tmp_path: Path) -> None:
     assert not (tmp_path / "seq").exists()
 
 
+@pytest.mark.slow
 def test_unknown_depth_encoding_is_named(tmp_path: Path) -> None:
     bag = bb.write_bag(tmp_path / "enc", bb.BagSpec(depth="64FC1", frames=2))
     err = _one_error_line(_slam("prepare", bag, "-o", tmp_path / "seq"))
     assert "/camera/depth/image_raw: unsupported depth encoding '64FC1'" in err
 
 
+@pytest.mark.slow
 def test_frames_without_depth_are_counted_and_skipped(tmp_path: Path) -> None:
     bag = bb.write_bag(tmp_path / "gaps.bag", bb.BagSpec(frames=6, drop_depth=(1, 4)))
     run = _slam("prepare", bag, "-o", tmp_path / "seq")

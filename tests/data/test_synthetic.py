@@ -100,6 +100,7 @@ def _distance_to_mesh(points: np.ndarray, tris: np.ndarray, reach: float) -> np.
     return dist
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENES)
 def test_backprojection_of_every_frame_lies_on_the_mesh(name: str, sequences) -> None:
     seq = sequences[name]

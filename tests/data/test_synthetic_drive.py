@@ -29,6 +29,7 @@ def test_camera_axes_convention() -> None:
     assert up[2, 2] == pytest.approx(np.sin(0.1))  # positive pitch looks up
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_drive_is_smooth_rigid_and_clear_of_geometry(name: str) -> None:
     n = 1200  # 40 s: at least one full loop

@@ -158,6 +158,7 @@ def _write_pair(tmp: Path) -> tuple[Path, Path, Trajectory, Trajectory]:
     return gt_path, est_path, read_tum(gt_path), read_tum(est_path)
 
 
+@pytest.mark.slow
 def test_ate_agrees_with_evo_ape(tmp_path: Path) -> None:
     gt_path, est_path, gt, est = _write_pair(tmp_path)
     evo = _evo_results("evo_ape", [str(gt_path), str(est_path), "-a"], tmp_path)

@@ -57,6 +57,7 @@ def nn_spacing(mesh: TriangleMesh, n: int) -> float:
     return 0.5 / np.sqrt(n / area)
 
 
+@pytest.mark.slow
 def test_a_mesh_against_itself_scores_zero(tmp_path: Path) -> None:
     gt = room()
     cfg = dataclasses.replace(CFG, samples=200_000)  # Co-SLAM's count: spacing << 5 cm
@@ -72,6 +73,7 @@ def test_a_mesh_against_itself_scores_zero(tmp_path: Path) -> None:
     assert got.cameras == len(centre_cameras())
 
 
+@pytest.mark.slow
 def test_a_moved_mesh_reads_one_cm_without_icp_and_zero_with_it(tmp_path: Path) -> None:
     gt = grid_plane(size=1.0, n=51)
     rec = moved(gt, (0.0, 0.0, 0.01))
@@ -95,6 +97,7 @@ def _without_share(mesh: TriangleMesh, share: float) -> TriangleMesh:
     return keep_faces(mesh, centre >= lo + share * (hi - lo))
 
 
+@pytest.mark.slow
 def test_deleting_surface_raises_coslam_depth_l1_but_not_the_own_one(tmp_path: Path) -> None:
     gt = room(subdivisions=4)
     values, own_values = [], []

@@ -113,6 +113,7 @@ def test_trajectory_plots_are_pngs(tmp_path: Path) -> None:
         assert path.read_bytes()[:4] == PNG
 
 
+@pytest.mark.slow
 def test_error_colours_and_headless_render(tmp_path: Path) -> None:
     c = error_colours(np.array([0.0, 0.05, 1.0]), vmax=0.05)
     assert (c[1] == c[2]).all() and not (c[0] == c[1]).all()

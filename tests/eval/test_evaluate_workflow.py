@@ -58,6 +58,7 @@ def make_run(root: Path, seq: Path, name: str, noise: float, offset: float) -> P
     return run
 
 
+@pytest.mark.slow
 def test_evaluate_run_writes_every_headline_metric_and_the_pictures(tmp_path: Path) -> None:
     run = make_run(tmp_path, make_sequence(tmp_path), "run", noise=0.01, offset=0.01)
     report = evaluate_run(run, CFG)
@@ -78,6 +79,7 @@ def test_evaluate_run_writes_every_headline_metric_and_the_pictures(tmp_path: Pa
     assert "ATE RMSE [cm]" in report.table and "occlusion" in report.table
 
 
+@pytest.mark.slow
 def test_compare_runs_ranks_the_better_run(tmp_path: Path) -> None:
     seq = make_sequence(tmp_path)
     good = make_run(tmp_path, seq, "good", noise=0.005, offset=0.005)
@@ -95,6 +97,7 @@ def test_compare_runs_ranks_the_better_run(tmp_path: Path) -> None:
                                                 "compare_bars.png", "compare_normalised.png"}
 
 
+@pytest.mark.slow
 def test_trajectory_only_and_mesh_only(tmp_path: Path) -> None:
     seq = make_sequence(tmp_path)
     run = make_run(tmp_path, seq, "run", noise=0.01, offset=0.0)

@@ -88,6 +88,7 @@ def _numbers(text: str) -> tuple[int, float, int]:
     return int(found[1]), float(found[2]), int(found[3])
 
 
+@pytest.mark.slow
 def test_two_runs_with_other_frames_score_against_the_same_ground_truth(
         rendered: Path, tmp_path: Path) -> None:
     every = _evaluate(rendered, slice(None), tmp_path / "every")
@@ -105,6 +106,7 @@ def test_two_runs_with_other_frames_score_against_the_same_ground_truth(
     assert record["virtual_cameras"] == a["virtual_cameras"] > 0
 
 
+@pytest.mark.slow
 def test_a_frame_subset_is_scored_against_its_source_s_ground_truth(rendered: Path,
                                                                      tmp_path: Path) -> None:
     from slamcore.data.subset import subset_sequence
@@ -118,6 +120,7 @@ def test_a_frame_subset_is_scored_against_its_source_s_ground_truth(rendered: Pa
     assert whole["accuracy_m"] == part["accuracy_m"]
 
 
+@pytest.mark.slow
 def test_the_ground_truth_against_itself_reads_the_reported_floor(rendered: Path,
                                                                   tmp_path: Path) -> None:
     cfg = dataclasses.replace(CFG, n_views=0)
@@ -135,6 +138,7 @@ def test_the_ground_truth_against_itself_reads_the_reported_floor(rendered: Path
     assert denser["accuracy_floor_m"] == pytest.approx(floor / 2, rel=0.15)  # ~ 1 / sqrt(N)
 
 
+@pytest.mark.slow
 def test_files_made_with_other_settings_are_recomputed(rendered: Path, tmp_path: Path,
                                                        caplog: pytest.LogCaptureFixture) -> None:
     seq = tmp_path / "seq"

@@ -34,6 +34,7 @@ def test_thesis_rule_sequence(layers: int, expected: list[str]) -> None:
     assert mlp.widths == (10, *([8] * (layers - 1)), 4)
 
 
+@pytest.mark.slow
 def test_single_activation_and_one_layer() -> None:
     assert activation_names("tanh", 3) == ("tanh", "tanh", None)
     one = MLP(5, 32, 1, 3, "relu")
@@ -76,6 +77,7 @@ def test_bad_sizes_raise(hidden: int, layers: int, key: str) -> None:
         sdf_decoder(cfg, 80)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(DECODER_PRESETS))
 def test_every_preset_builds(name: str) -> None:
     cfg = decoder_preset(name)

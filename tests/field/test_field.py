@@ -97,6 +97,7 @@ def test_bf16_mlps_stay_close() -> None:
     torch.testing.assert_close(low.color, ref.color, rtol=0, atol=2e-2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", available_backends())
 def test_backends_give_the_same_field(backend: Backend) -> None:
     pts = _points().double()

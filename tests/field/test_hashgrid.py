@@ -179,6 +179,7 @@ def test_tcnn_backend_skips_cleanly() -> None:
         HashGrid(EncodingConfig(backend="tcnn"), UNIT_BOUNDS)
 
 
+@pytest.mark.slow
 def test_gradcheck_cpp_kernel(cpp_extension: object) -> None:
     from slamcore.field.backend_cpp import hashgrid_cpp
 

@@ -100,6 +100,7 @@ def _builder(src: Path, ext: Path, path: str | None = None) -> subprocess.Popen[
                             start_new_session=True)
 
 
+@pytest.mark.slow
 @pytest.mark.kernel_build
 def test_real_build_killed_mid_compile_then_next_build_succeeds(tmp_path: Path) -> None:
     src = tmp_path / "probe.cpp"

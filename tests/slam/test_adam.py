@@ -43,6 +43,7 @@ def _run(opt: torch.optim.Adam | Adam, params: list[torch.nn.Parameter], steps: 
         opt.step()
 
 
+@pytest.mark.slow
 def test_the_updates_are_torch_adams_to_the_bit() -> None:
     ours, theirs = _params(0), _params(0)
     _run(Adam(_groups(ours), betas=(0.9, 0.99)), ours, range(20))
@@ -70,6 +71,7 @@ def test_an_unknown_group_setting_is_refused() -> None:
         Adam([{"params": _params(2), "amsgrad": True}])
 
 
+@pytest.mark.slow
 def test_a_slam_job_never_imports_torch_dynamo(tiny_sequence: Path, tmp_path: Path) -> None:
     code = ("import sys; from pathlib import Path; from slamcore.config import build_config; "
             "from slamcore.workflows.run.slam import SlamJob, run_job; "

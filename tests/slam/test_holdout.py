@@ -23,6 +23,7 @@ def test_every_nth_frame_is_held_out() -> None:
         build_config("tiny", overrides=["mapping.holdout_every=1"])
 
 
+@pytest.mark.slow
 def test_held_out_pixels_never_reach_mapping(tiny_sequence: Path, tmp_path: Path,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
     seen: list[int] = []
@@ -54,6 +55,7 @@ def test_held_out_pixels_never_reach_mapping(tiny_sequence: Path, tmp_path: Path
         assert set(kf["frame_ids"].tolist()) == set(keyframes) == {0, 3, 6, 9}
 
 
+@pytest.mark.slow
 def test_eval_scores_training_and_held_out_views(tiny_sequence: Path, tmp_path: Path) -> None:
     from slamcore.config import EvalConfig
     from slamcore.formats.jsonfile import read_json_object

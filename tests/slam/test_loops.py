@@ -130,6 +130,7 @@ def _assert_same_record(got: object, want: object) -> None:
         assert got == want
 
 
+@pytest.mark.slow
 def test_run_records_loops_and_resumes_after_a_kill_during_closure(
         tiny_sequence: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     cfg = build_config("tiny", overrides=LOOPS)

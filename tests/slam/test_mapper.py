@@ -48,6 +48,7 @@ def test_grid_tables_use_coslams_adam_eps_and_the_decoders_the_default(tiny_sequ
     assert grid["betas"] == decoder["betas"] == (0.9, 0.99)
 
 
+@pytest.mark.slow
 def test_smoothness_runs_only_in_bundle_adjustment(tiny_sequence: Path) -> None:
     system, seq = _system(tiny_sequence)
     counter = _CountingSmoothness()
@@ -95,6 +96,7 @@ def _point_errors(keyframes: KeyframeStore, poses: torch.Tensor, truth: torch.Te
                      for k in range(len(poses))])
 
 
+@pytest.mark.slow
 def test_bundle_adjustment_undoes_a_keyframe_pose_perturbation(tiny_sequence: Path,
                                                                 one_thread: None) -> None:
     # A field fitted to 6 keyframes at their GT poses (every frame a keyframe, then 100
@@ -133,6 +135,7 @@ def test_bundle_adjustment_undoes_a_keyframe_pose_perturbation(tiny_sequence: Pa
     assert after_r.mean() < before_r.mean()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fraction", [0.05, 0.2])
 def test_a_keyframe_stores_its_share_of_distinct_pixels_with_their_depth(
         tiny_sequence: Path, fraction: float) -> None:

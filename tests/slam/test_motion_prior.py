@@ -105,6 +105,7 @@ def test_tracking_with_the_prior_levels_a_tilted_guess() -> None:
     assert abs(float(pose[2, 3]) - 0.6) < 0.01
 
 
+@pytest.mark.slow
 def test_system_hooks_resume_and_config(tiny_sequence: Path) -> None:
     from slamcore.slam.system import Mode, SlamSystem
 

@@ -27,6 +27,7 @@ def _keyframe_depth_loss(system: SlamSystem) -> float:
     return float(terms.depth)
 
 
+@pytest.mark.slow
 def test_refinement_lowers_the_keyframe_loss_and_keeps_known_poses(tiny_sequence: Path) -> None:
     torch.manual_seed(0)
     cfg = preset("tiny")
@@ -67,6 +68,7 @@ def _mapped(tiny_sequence: Path, **mapping: Any) -> SlamSystem:
     return system
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("every", [0, 1])
 def test_the_refinement_steps_the_poses_at_its_own_interval_on_a_falling_rate(
         tiny_sequence: Path, every: int) -> None:
@@ -87,6 +89,7 @@ def test_the_refinement_steps_the_poses_at_its_own_interval_on_a_falling_rate(
     assert rates == pytest.approx([1e-3, 2e-3])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("final_n_rays", [0, 40])
 def test_the_refinement_draws_final_n_rays_rays_an_iteration(
         tiny_sequence: Path, monkeypatch: pytest.MonkeyPatch, final_n_rays: int) -> None:

@@ -140,6 +140,7 @@ def _fitted(tiny_sequence: Path, method: TrackingMethod) -> tuple[Tracker, Frame
     return fitted_tracker(cfg, tiny_sequence)
 
 
+@pytest.mark.slow
 def test_sdf_method_tracks_against_a_fitted_field(tiny_sequence: Path) -> None:
     tracker, frame, gt = _fitted(tiny_sequence, "sdf")
     guess = apply_update(gt, torch.tensor([0.0, 0.0, 0.01]), torch.tensor([0.03, -0.02, 0.01]))

@@ -6,6 +6,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from slamcore.config import preset
@@ -14,6 +15,7 @@ from slamcore.slam.pose import relative_motion
 from tests.slam.fitted import fitted_tracker
 
 
+@pytest.mark.slow
 def test_tracker_recovers_a_perturbed_pose(tiny_sequence: Path) -> None:
     torch.manual_seed(0)
     cfg = preset("tiny")

@@ -44,6 +44,7 @@ def test_the_caller_goes_on_while_a_write_is_on_the_disk(tmp_path: Path,
     assert (tmp_path / "a").read_bytes() == b"1"  # leaving the block waited for it
 
 
+@pytest.mark.slow
 def test_a_failed_write_is_raised_by_flush_and_by_the_next_write(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("x")
     bad = tmp_path / "file" / "state.pt"  # its folder is a file: cannot be written

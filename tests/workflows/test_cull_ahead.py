@@ -32,6 +32,7 @@ def _cameras() -> tuple[np.ndarray, Intrinsics]:
     return poses, read_meta(SAMPLE / "sequence.json").intrinsics
 
 
+@pytest.mark.slow
 def test_the_child_culls_exactly_as_this_process_does() -> None:
     poses, intr = _cameras()
     cfg = EvalConfig(cull_max_edge=0.3)
@@ -45,6 +46,7 @@ def test_the_child_culls_exactly_as_this_process_does() -> None:
     np.testing.assert_array_equal(there.vertices, here.vertices)
 
 
+@pytest.mark.slow
 def test_an_error_in_the_child_is_raised_here(tmp_path: Path) -> None:
     poses, intr = _cameras()
     with CullAhead(CullJob(tmp_path / "missing.ply", poses, intr, EvalConfig())) as ahead:
@@ -68,6 +70,7 @@ def test_it_is_used_only_where_it_pays() -> None:
     assert not worth_culling_ahead(mesh, 40, EvalConfig(cull="none"), cores=2)
 
 
+@pytest.mark.slow
 def test_an_evaluation_gives_the_same_metrics_either_way(tmp_path: Path) -> None:
     from slamcore.formats.ply import write_ply
     from slamcore.geometry.meshdata import TriangleMesh
@@ -96,6 +99,7 @@ def _worth_here(out: mp.Queue[bool]) -> None:
     out.put(worth_culling_ahead(read_ply(SAMPLE / "gt_mesh.ply"), 40, EvalConfig(), cores=2))
 
 
+@pytest.mark.slow
 def test_a_daemonic_process_never_starts_one() -> None:
     ctx = mp.get_context("spawn")
     out: mp.Queue[bool] = ctx.Queue()

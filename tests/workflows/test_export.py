@@ -7,6 +7,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import tests.occupancy.scenes as sc
 from slamcore.formats.mapserver import read_map
@@ -46,6 +47,7 @@ def _slam(*args: object) -> subprocess.CompletedProcess[str]:
     return slam(*args, timeout=180, env=BARE_ENV)
 
 
+@pytest.mark.slow
 def test_export_writes_a_map_server_map(tmp_path: Path) -> None:
     run = _run_folder(tmp_path / "run", floor=True)
     res = _slam("export", run, "--occupancy", "-o", tmp_path / "out" / "map")
@@ -67,6 +69,7 @@ def test_export_writes_a_map_server_map(tmp_path: Path) -> None:
     assert trav.mode == "scale" and trav.pixels.shape == m.pixels.shape
 
 
+@pytest.mark.slow
 def test_no_floor_seen_fails_and_writes_no_map(tmp_path: Path) -> None:
     run = _run_folder(tmp_path / "run", floor=False)
     res = _slam("export", run, "--occupancy")
@@ -76,6 +79,7 @@ def test_no_floor_seen_fails_and_writes_no_map(tmp_path: Path) -> None:
     assert not (run / "map.pgm").exists() and not (run / "map.yaml").exists()
 
 
+@pytest.mark.slow
 def test_bad_height_band_is_a_usage_error(tmp_path: Path) -> None:
     run = _run_folder(tmp_path / "run", floor=True)
     res = _slam("export", run, "--occupancy", "--height-band", "1.0:0.2")

@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from slamcore.config import build_config
 from slamcore.workflows.run.inputs import open_inputs
 
@@ -32,6 +34,7 @@ for args in json.loads(sys.argv[1]):
 """
 
 
+@pytest.mark.slow
 def test_the_module_loads_neither_torch_nor_open3d() -> None:
     code = "import sys, slamcore.workflows.run.inputs; print('torch' in sys.modules, 'open3d' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -39,6 +42,7 @@ def test_the_module_loads_neither_torch_nor_open3d() -> None:
     assert out == ["False", "False"]
 
 
+@pytest.mark.slow
 def test_bad_input_is_refused_before_torch_loads(tmp_path: Path) -> None:
     broken = tmp_path / "seq"
     shutil.copytree(SAMPLE, broken)
@@ -58,6 +62,7 @@ def test_bad_input_is_refused_before_torch_loads(tmp_path: Path) -> None:
     assert not any((tmp_path / f"r{i}").exists() for i in range(1, 5))
 
 
+@pytest.mark.slow
 def test_mesh_evaluation_never_loads_torch(tmp_path: Path) -> None:
     gt = str(SAMPLE / "gt_mesh.ply")
     cases = [["eval", gt, "--gt", gt, "--points", "2000", "--views", "5",

@@ -60,6 +60,7 @@ def test_the_slam_entry_keeps_a_users_choice(chosen: dict[str, str],
     assert _entry_sees(_env(**chosen)) == expected
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chosen, expected", [({}, "PASSIVE unset"),
                                               ({"OMP_WAIT_POLICY": "ACTIVE"}, "ACTIVE unset"),
                                               ({"GOMP_SPINCOUNT": "500"}, "unset 500")])

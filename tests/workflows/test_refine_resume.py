@@ -68,6 +68,7 @@ def _stopped(tiny_sequence: Path, run: Path, k: int, cfg: SlamConfig) -> SlamSum
     return summary
 
 
+@pytest.mark.slow
 def test_a_stop_during_the_refinement_resumes_there_bit_identically(
         tiny_sequence: Path, tmp_path: Path, uninterrupted: Path) -> None:
     run = tmp_path / "run"
@@ -103,6 +104,7 @@ def _killer(at: int) -> Callable[[ProgressEvent], None]:
     return progress
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("every_s", "resumed_at"), [(0, 13), (1e9, 0)])
 def test_a_kill_resumes_from_the_last_periodic_checkpoint(
         tiny_sequence: Path, tmp_path: Path, uninterrupted: Path, every_s: float,
@@ -120,6 +122,7 @@ def test_a_kill_resumes_from_the_last_periodic_checkpoint(
     _assert_same_result(run, uninterrupted)
 
 
+@pytest.mark.slow
 def test_a_refine_checkpoint_of_other_settings_is_not_continued(
         tiny_sequence: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     run = tmp_path / "run"
@@ -131,6 +134,7 @@ def test_a_refine_checkpoint_of_other_settings_is_not_continued(
     assert "refine.pt was saved with other settings (mapping.final_lr_end)" in caplog.text
 
 
+@pytest.mark.slow
 def test_a_refine_checkpoint_of_other_frames_is_not_continued(
         tiny_sequence: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     run = tmp_path / "run"
@@ -144,6 +148,7 @@ def test_a_refine_checkpoint_of_other_frames_is_not_continued(
     assert "refine.pt was saved with other frames" in caplog.text
 
 
+@pytest.mark.slow
 def test_force_discards_a_refine_checkpoint(tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     _stopped(tiny_sequence, run, 4, _cfg())
@@ -159,6 +164,7 @@ def test_refine_checkpoint_interval_is_validated() -> None:
         _cfg("system.refine_checkpoint_s=-1")
 
 
+@pytest.mark.slow
 def test_a_stop_resumes_bit_identically_on_the_refinements_own_pose_schedule(
         tiny_sequence: Path, tmp_path: Path) -> None:
     """Pose steps every 2 iterations on a falling rate (the kind of refinement realtime-tum

@@ -24,6 +24,7 @@ def _cfg(*extra: str):  # type: ignore[no-untyped-def]
     return build_config("tiny", overrides=["system.threads=1", *extra])
 
 
+@pytest.mark.slow
 def test_a_stop_keeps_every_frame_done_and_resumes_exactly(tiny_sequence: Path,
                                                            tmp_path: Path) -> None:
     cfg = _cfg()
@@ -43,6 +44,7 @@ def test_a_stop_keeps_every_frame_done_and_resumes_exactly(tiny_sequence: Path,
     assert np.array_equal(a.timestamps, b.timestamps) and np.array_equal(a.poses, b.poses)
 
 
+@pytest.mark.slow
 def test_every_phase_has_a_known_total(tiny_sequence: Path, tmp_path: Path) -> None:
     events: list[ProgressEvent] = []
     run_job(SlamJob(tiny_sequence, tmp_path / "run", _cfg("mapping.final_iterations=20"),
@@ -61,6 +63,7 @@ def test_every_phase_has_a_known_total(tiny_sequence: Path, tmp_path: Path) -> N
     assert all(0 <= e.saved <= e.done for e in frames) and frames[-1].saved == 12
 
 
+@pytest.mark.slow
 def test_a_stop_during_refinement_resumes_to_refining(tiny_sequence: Path,
                                                       tmp_path: Path) -> None:
     cfg = _cfg("mapping.final_iterations=30")
@@ -79,6 +82,7 @@ def test_a_stop_during_refinement_resumes_to_refining(tiny_sequence: Path,
     assert done.finished and done.refine_s > 0
 
 
+@pytest.mark.slow
 def test_a_finished_run_is_left_alone_unless_forced(tiny_sequence: Path, tmp_path: Path) -> None:
     cfg = _cfg()
     run = tmp_path / "run"

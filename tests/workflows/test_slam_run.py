@@ -32,6 +32,7 @@ def _cfg(**kw):  # type: ignore[no-untyped-def]
     return build_config("tiny", **kw)
 
 
+@pytest.mark.slow
 def test_run_writes_a_complete_run_folder(tiny_sequence: Path, tmp_path: Path) -> None:
     summary = run_job(SlamJob(tiny_sequence, tmp_path / "run", _cfg(), "slam"))
     run = tmp_path / "run"
@@ -75,6 +76,7 @@ def _baseline_ate(sequence: Path, kind: str, est: np.ndarray | None = None) -> f
 # first iterations it would pass (1.9 vs 3.1 cm), but with a better tracker still (1024 rays,
 # 20 iterations: 0.69 vs 0.10 cm) it fails again: a margin over this baseline needs a
 # sequence whose motion is not constant velocity, not another budget.
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="not met: on the 12-frame test sequence the `tiny` "
                    "config's tracking (5.5 cm ATE) is worse than constant velocity from its own "
                    "first estimated step (2.2 cm); constant velocity from the true first step "
@@ -86,6 +88,7 @@ def test_tracking_beats_constant_velocity(tiny_sequence: Path, tmp_path: Path) -
     assert summary.ate_rmse_m < 0.75 * _baseline_ate(tiny_sequence, "cv", est)
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path) -> None:
     # One thread: multi-threaded CPU kernels may reduce in another order after a resume
     # (measured: last-bit differences that tracking amplifies to ~1 mm over 10 frames).
@@ -103,6 +106,7 @@ def test_killed_run_resumes_bit_identically(tiny_sequence: Path, tmp_path: Path)
     assert np.array_equal(a.poses, b.poses)
 
 
+@pytest.mark.slow
 def test_timing_splits_off_the_first_frame_and_keeps_it_across_a_resume(
         tiny_sequence: Path, tmp_path: Path) -> None:
     cfg = _cfg(overrides=["system.threads=1"])
@@ -123,6 +127,7 @@ def test_timing_splits_off_the_first_frame_and_keeps_it_across_a_resume(
         timing["frames"] / timing["duration_s"], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_checkpoints_written_in_the_background_hold_what_direct_writes_hold(
         tiny_sequence: Path, tmp_path: Path) -> None:
     def files(run: Path, background: bool) -> dict[str, bytes]:
@@ -146,6 +151,7 @@ def test_checkpoints_written_in_the_background_hold_what_direct_writes_hold(
     assert resumed.finished
 
 
+@pytest.mark.slow
 def test_a_checkpoint_that_cannot_be_written_stops_the_job(
         tiny_sequence: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     real = atomic.atomic_write_bytes
@@ -161,6 +167,7 @@ def test_a_checkpoint_that_cannot_be_written_stops_the_job(
     assert not (tmp_path / "run" / "state.pt").exists()
 
 
+@pytest.mark.slow
 def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_path: Path
                                                      ) -> None:
     cfg = _cfg(overrides=["system.threads=1"])
@@ -186,6 +193,7 @@ def test_a_checkpoint_saves_each_keyframes_rays_once(tiny_sequence: Path, tmp_pa
     assert [p.name for p in (run / "keyframe_rays").iterdir()] == ["000000.pt"]
 
 
+@pytest.mark.slow
 def test_a_state_saved_with_its_rays_resumes_and_keeps_them(tiny_sequence: Path,
                                                               tmp_path: Path) -> None:
     # state.pt as it was before the ray chunks: the rays inside, no chunk list
@@ -207,6 +215,7 @@ def test_a_state_saved_with_its_rays_resumes_and_keeps_them(tiny_sequence: Path,
                           read_tum(tmp_path / "full" / "poses.tum").poses)
 
 
+@pytest.mark.slow
 def test_final_refinement_is_timed_and_a_kill_during_it_resumes_identically(
         tiny_sequence: Path, tmp_path: Path) -> None:
     cfg = _cfg(overrides=["system.threads=1", "mapping.final_iterations=15"])
@@ -233,6 +242,7 @@ def test_final_refinement_is_timed_and_a_kill_during_it_resumes_identically(
     np.testing.assert_array_equal(read_tum(part / "poses.tum").poses, refined)
 
 
+@pytest.mark.slow
 def test_the_poses_before_the_refinement_are_kept_beside_the_refined_ones(
         tiny_sequence: Path, tmp_path: Path) -> None:
     cfg = _cfg(overrides=["system.threads=1", "mapping.final_iterations=15"])
@@ -255,6 +265,7 @@ def test_the_poses_before_the_refinement_are_kept_beside_the_refined_ones(
     assert not (run / "poses_before_refinement.tum").exists()
 
 
+@pytest.mark.slow
 def test_smoothing_moves_only_the_frame_centres_and_resumes_exactly(tiny_sequence: Path,
                                                                    tmp_path: Path) -> None:
     base = ["system.threads=1", "mapping.final_iterations=0"]
@@ -291,6 +302,7 @@ def test_smoothing_moves_only_the_frame_centres_and_resumes_exactly(tiny_sequenc
     assert [r["changes"] for r in resumes] == [{"smoothing.enabled": [False, True]}]
 
 
+@pytest.mark.slow
 def test_resume_with_the_open3d_front_end_is_bit_identical(tiny_sequence: Path,
                                                           tmp_path: Path) -> None:
     # `realtime` (the demo's preset) tracks from the Open3D front end's reference frame,
@@ -308,6 +320,7 @@ def test_resume_with_the_open3d_front_end_is_bit_identical(tiny_sequence: Path,
                                read_tum(tmp_path / "full" / "poses.tum").poses, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_resume_with_other_settings_is_refused_naming_them_or_recorded(
         tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
@@ -353,6 +366,7 @@ def test_resume_refuses_another_decoder_or_sequence(tiny_sequence: Path, tmp_pat
         run_job(SlamJob(other, run, _cfg(), "slam"))
 
 
+@pytest.mark.slow
 def test_map_then_track_against_the_mapped_field(tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "mapped"
     mapped = run_job(SlamJob(tiny_sequence, run, _cfg(), "map"))
@@ -380,6 +394,7 @@ def test_map_then_track_against_the_mapped_field(tiny_sequence: Path, tmp_path: 
         run_job(SlamJob(tiny_sequence, tmp_path / "empty", _cfg(), "track"))
 
 
+@pytest.mark.slow
 def test_mesh_culled_to_the_run_cameras_is_a_subset(tiny_sequence: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     run_job(SlamJob(tiny_sequence, run, _cfg(), "map"))
@@ -407,6 +422,7 @@ def test_a_start_camera_outside_the_bounds_is_an_error(tiny_sequence: Path,
         run_job(SlamJob(seq, tmp_path / "run", _cfg(), "slam"))
 
 
+@pytest.mark.slow
 def test_a_frame_without_depth_is_skipped_not_fatal(tiny_sequence: Path, tmp_path: Path) -> None:
     seq = tmp_path / "seq"
     shutil.copytree(tiny_sequence, seq)
@@ -455,6 +471,7 @@ def test_a_live_run_drops_the_frames_it_was_too_slow_for(tiny_sequence: Path,
     assert (part.frames, part.dropped) == (4, 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("every,resume_at", [(1, 6), (2, 1)])
 def test_checkpoint_every_sets_where_a_killed_run_resumes(tiny_sequence: Path, tmp_path: Path,
                                                           every: int, resume_at: int) -> None:

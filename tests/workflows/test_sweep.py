@@ -54,6 +54,7 @@ def resumed(tiny_sequence: Path, tmp_path_factory: pytest.TempPathFactory):  # t
     return out, mtimes, result, events
 
 
+@pytest.mark.slow
 def test_sweep_writes_the_table_and_charts(resumed) -> None:  # type: ignore[no-untyped-def]
     out, _, result, _ = resumed
     assert [r.variant for r in result.report.rows] == ["relu-h16", "mish-h16",
@@ -74,6 +75,7 @@ def test_sweep_writes_the_table_and_charts(resumed) -> None:  # type: ignore[no-
     assert rows[0]["accuracy_m_vs_baseline_pct"] == ""  # the baseline itself
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_redoing_finished_runs(resumed) -> None:  # type: ignore
     out, mtimes, _result, events = resumed
     for name, mtime in mtimes.items():
@@ -97,6 +99,7 @@ def _same_files(a: Path, b: Path) -> None:
     assert replace(ha, **timing) == replace(hb, **timing)
 
 
+@pytest.mark.slow
 def test_inline_gives_the_same_files_as_the_pool_and_the_resume(  # type: ignore
         resumed, tiny_sequence: Path, tmp_path: Path) -> None:
     out = resumed[0]
@@ -107,6 +110,7 @@ def test_inline_gives_the_same_files_as_the_pool_and_the_resume(  # type: ignore
         _same_files(out / name, tmp_path / name)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None,
                     reason="Ray is not installed (the optional extra `ray`: pip install slam[ray])")
 def test_ray_backend_gives_the_same_files(resumed, tiny_sequence: Path,  # type: ignore
@@ -116,6 +120,7 @@ def test_ray_backend_gives_the_same_files(resumed, tiny_sequence: Path,  # type:
     _same_files(resumed[0] / "relu-h16-s0", tmp_path / "relu-h16-s0")
 
 
+@pytest.mark.slow
 def test_resume_with_other_settings_is_refused(resumed, tiny_sequence: Path  # type: ignore
                                                ) -> None:
     out = resumed[0]

@@ -98,6 +98,7 @@ def failing(tiny_sequence: Path, tmp_path_factory: pytest.TempPathFactory):  # t
     return spec, result
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_recorded_and_the_sweep_goes_on(failing) -> None:  # type: ignore
     spec, result = failing
     out = Path(spec.out)
@@ -130,6 +131,7 @@ def test_report_of_a_partial_sweep_marks_what_is_missing(failing) -> None:  # ty
         ("relu-h32-s0", ""), ("relu-h32-s1", "not run"), ("mish-h32-s0", "failed")]
 
 
+@pytest.mark.slow
 def test_sweep_folder_with_other_settings_is_refused_by_key(failing) -> None:  # type: ignore
     spec, _ = failing
     # no run folder of this variant exists: sweep.json's recorded settings refuse it
