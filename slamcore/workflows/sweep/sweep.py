@@ -77,6 +77,7 @@ from slamcore.workflows.sweep.report import (
 
 log = logging.getLogger(__name__)
 
+
 @dataclass(frozen=True)
 class SweepResult:
     sweep_dir: Path
