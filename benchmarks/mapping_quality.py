@@ -25,6 +25,7 @@ import torch
 from benchmarks.common import BENCH_OUT, DATA, prepared_sequence
 from slamcore.checkpoint import RunFolder
 from slamcore.config import EvalConfig, build_config
+from slamcore.config.sections import OWN_PROTOCOL
 from slamcore.render.renderer import render_image
 from slamcore.workflows.evaluate.evaluate import evaluate_run
 from slamcore.workflows.mesh import load_field, mesh_run
@@ -39,7 +40,7 @@ def synthetic_mapping(args: argparse.Namespace, out: Path) -> dict[str, float]:
     mesh_run(run)
     figures: dict[str, float] = {"frames": summary.frames, "map_s": summary.duration_s}
     for protocol in args.protocols.split(","):
-        views = args.views if protocol == "own" else EvalConfig().n_views  # coslam: its 1000
+        views = args.views if protocol == OWN_PROTOCOL else EvalConfig().n_views  # coslam: 1000
         cfg = dataclasses.replace(EvalConfig(), n_views=views, protocol=protocol)  # type: ignore[arg-type]
         head = evaluate_run(run, cfg, metrics_path=run / f"metrics-{protocol}.json"
                             ).metrics.headline()

@@ -31,7 +31,8 @@ ViewBox = Literal["auto", "replica", "rgbd"]
 MotionPrior = Literal["none", "ground"]
 TrackingMethod = Literal["render", "sdf", "sdf+render", "odometry"]
 
-#: "coslam" is a value of three choices, each meaning something else: every use names which.
+#: "coslam" is a value of three choices, each meaning something else, and Co-SLAM has its own
+#: view box: each gets a named constant, so every use says which it means.
 #: eval.protocol: the project's own evaluation, or Co-SLAM's (neural_slam_eval's) protocol.
 OWN_PROTOCOL: Protocol = "own"
 COSLAM_PROTOCOL: Protocol = "coslam"
