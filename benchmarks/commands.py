@@ -1,12 +1,12 @@
 """The product's commands on the bundled sample, each timed from a fresh process (issue 17),
 and the cost per frame of every preset (docs/results/speed.md "Presets and what they cost").
 
-    python benchmarks/commands.py                  # the command table
-    python benchmarks/commands.py --presets        # also the preset table (slow: the
+    python -m benchmarks.commands                  # the command table
+    python -m benchmarks.commands --presets        # also the preset table (slow: the
                                                    # Co-SLAM presets' first frames)
-    python benchmarks/commands.py --skip demo      # leave a command out
-    python benchmarks/commands.py --repeat 5       # the evaluations 5 times: their median
-    python benchmarks/commands.py --skip run --skip demo --skip help --presets --preset quick
+    python -m benchmarks.commands --skip demo      # leave a command out
+    python -m benchmarks.commands --repeat 5       # the evaluations 5 times: their median
+    python -m benchmarks.commands --skip run --skip demo --skip help --presets --preset quick
 
 Commands, in order, in a fresh working folder (so `slam run`'s default run folder is new):
 `slam --help`; `slam run --decoder swish-selu-mish --hidden 32` (no sequence: sample_data/,
@@ -37,8 +37,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "sample_data"
+from benchmarks.common import ROOT, SAMPLE
+
 BIN = Path(sys.executable).parent
 TARGETS = {"run": 60.0, "eval-mesh": 15.0, "eval-run": 20.0, "demo": 60.0, "help": 1.0}
 
@@ -142,7 +142,7 @@ def preset_cost(name: str, seq: Path, run: Path) -> PresetCost:
     """One preset on `seq`: first frame, mean later frame, mean refinement iteration."""
     from slamcore.config import build_config
     from slamcore.workflows.progress import REFINE_STAGE, ProgressEvent
-    from slamcore.workflows.slam import SlamJob, run_job
+    from slamcore.workflows.run.slam import SlamJob, run_job
 
     cfg = build_config(name, overrides=["system.device=cpu", "realtime.offline=true"])
     frame_times: list[float] = []
@@ -171,7 +171,7 @@ def preset_cost(name: str, seq: Path, run: Path) -> PresetCost:
 
 def presets(work: Path, names: list[str]) -> list[PresetCost]:
     from slamcore.config import PRESETS
-    from slamcore.workflows.prepare import PrepareOptions, prepare
+    from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
     seq = work / "warehouse-10"
     prepare("synthetic", seq, options=PrepareOptions(frames="10", resize="320x240",

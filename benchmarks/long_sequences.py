@@ -42,13 +42,11 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import BENCH_OUT, DATA, ROOT
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum
 from slamcore.utils.atomic import atomic_write_text
-
-ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data"
 
 
 @dataclass(frozen=True)
@@ -81,7 +79,7 @@ def sources(names: list[str], extra: list[Path]) -> list[Source]:
 
 def prepared(src: Source, work: Path, with_poses: bool) -> Path:
     """The sequence prepared once into WORK/seqs/NAME-(with|without)."""
-    from slamcore.workflows.prepare import PrepareOptions, prepare
+    from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
     out = work / "seqs" / f"{src.name}-{'with' if with_poses else 'without'}"
     if not (out / "sequence.json").is_file():
@@ -181,7 +179,7 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--work", type=Path, default=ROOT / "bench-out" / "long")
+    p.add_argument("--work", type=Path, default=BENCH_OUT / "long")
     p.add_argument("--label", default="preset", help="names this variant's run folders")
     p.add_argument("--sequences", default="7scenes,office0,rpy,xyz")
     p.add_argument("--extra", type=Path, action="append", default=[])

@@ -6,9 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+#: The data shared beside the checkout (DESIGN.md section 8), read-only.
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 @pytest.fixture(scope="session")

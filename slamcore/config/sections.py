@@ -31,6 +31,22 @@ ViewBox = Literal["auto", "replica", "rgbd"]
 MotionPrior = Literal["none", "ground"]
 TrackingMethod = Literal["render", "sdf", "sdf+render", "odometry"]
 
+#: "coslam" is a value of three choices, each meaning something else, and Co-SLAM has its own
+#: view box: each gets a named constant, so every use says which it means.
+#: eval.protocol: the project's own evaluation, or Co-SLAM's (neural_slam_eval's) protocol.
+OWN_PROTOCOL: Protocol = "own"
+COSLAM_PROTOCOL: Protocol = "coslam"
+#: mesh.extract: marching cubes near the observed points, or Co-SLAM's over the whole bound.
+OBSERVED_EXTRACTION: Extraction = "observed"
+COSLAM_EXTRACTION: Extraction = "coslam"
+#: render.weight_scale: the SDF bell width Co-SLAM's code computes (tr^2), or the paper's (tr).
+COSLAM_WEIGHT_SCALE: WeightScale = "coslam"
+TRUNCATION_WEIGHT_SCALE: WeightScale = "truncation"
+#: eval.view_box: "auto" picks by the data; Co-SLAM's default box (its --dataset_type) is
+#: Replica's.
+AUTO_VIEW_BOX: ViewBox = "auto"
+COSLAM_VIEW_BOX: ViewBox = "replica"
+
 
 @dataclass(frozen=True)
 class EncodingConfig:
@@ -119,7 +135,7 @@ class RenderConfig:
     #: Width of the sigmoid bell that turns SDF into weights. "coslam": sigmoid(s / tr^2) with
     #: s in metres, what Co-SLAM's code computes (it divides its SDF, already in truncation
     #: units, by tr again); "truncation": sigmoid(s / tr), the formula as written in the paper.
-    weight_scale: WeightScale = "coslam"
+    weight_scale: WeightScale = COSLAM_WEIGHT_SCALE
     #: Rays per chunk when rendering whole images for evaluation (no gradient).
     eval_chunk: int = setting(8192, ge=1)
 
@@ -253,10 +269,6 @@ class MappingConfig:
     #: alone).
     bundle_adjust: bool = True
     optimise_current: bool = False  # Co-SLAM's optim_cur: also refine the current frame's pose
-    #: Weight of the odometry tether in bundle adjustment: the squared change of each
-    #: consecutive pair's relative pose (translation in m, rotation as ||dR - I||_F, i.e.
-    #: about sqrt(2) rad per rad) since the optimisation started; 0 = off (Co-SLAM).
-    pose_tether: float = setting(0.0, ge=0)
     #: After the last frame: this many more iterations on the keyframes' rays alone (their
     #: poses refined too in `slam run`); 0 = Co-SLAM, which stops with the last mapping step.
     final_iterations: int = setting(0, ge=0)
@@ -337,7 +349,7 @@ class MeshConfig:
     #: "observed": marching cubes only near the keyframes' depth points (above); "coslam":
     #: Co-SLAM's extraction, over the whole bound, keeping cubes whose 8 corners all have
     #: |sdf| < extract_truncations * field.truncation.
-    extract: Extraction = "observed"
+    extract: Extraction = OBSERVED_EXTRACTION
     #: coslam extraction: the |sdf| limit, in truncations.
     extract_truncations: float = setting(3.0, gt=0)
 
@@ -384,11 +396,11 @@ class EvalConfig:
     #: "own" (the default: defined for any camera coverage, docs/evaluation.md "Why own is the
     #: default") or "coslam" (Co-SLAM's neural_slam_eval: ICP, culling with every camera, its
     #: Depth L1).
-    protocol: Protocol = "own"
+    protocol: Protocol = OWN_PROTOCOL
     #: coslam: the box of virtual-view origins: "replica" (OBB scaled 0.3, 0.7, 0.7, +0.4 m z),
     #: "rgbd" (0.3, 0.6, 0.6), or "auto" (replica when the sequence or GT path names Replica,
     #: or for a bare mesh as Co-SLAM's --dataset_type default; else rgbd).
-    view_box: ViewBox = "auto"
+    view_box: ViewBox = AUTO_VIEW_BOX
     #: coslam: the fixed ground truth is culled with every n-th pose of the sequence's whole
     #: ground-truth trajectory (Co-SLAM's `--skip 2`), plus the virtual cameras.
     cull_stride: int = setting(2, ge=1)

@@ -29,13 +29,8 @@ from numpy.typing import NDArray
 from slamcore.errors import DataError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import (
-    depth_at_pixels,
-    keep_faces,
-    project,
-    raycasting_scene,
-    used_vertices,
-)
+from slamcore.mesh.faces import keep_faces, used_vertices
+from slamcore.mesh.raycast import depth_at_pixels, project, raycasting_scene
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +51,8 @@ class CoslamCull:
 
 #: Where Co-SLAM's occlusion look-up samples the pixel [v, u]: (u + 0.5, v + 0.5).
 PIXEL_CENTRE = 0.5
+#: The culling a reconstruction result records when it was culled by these rules.
+CULL_LABEL = "coslam"
 
 
 def coslam_masks(scene: o3d.t.geometry.RaycastingScene, points: NDArray[np.float64],

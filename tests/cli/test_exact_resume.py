@@ -14,8 +14,7 @@ import pytest
 
 from tests.cli.slam_subprocess import slam, start
 
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(sys.platform == "win32", reason="SIGKILL")]
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="SIGKILL")
 
 #: Offline: every frame (a live pace drops frames by the clock). The refinement is shortened so that the test stays in minutes; it saves a part-way
 #: checkpoint every 0.2 s, so a kill inside it resumes from one.
@@ -45,6 +44,7 @@ def _kill_when(args: list[str], stage: str, share: float) -> tuple[int, str]:
     return proc.returncode, "".join(seen)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["realtime", "realtime-tum", "quick", "tiny"])
 def test_a_run_killed_in_every_phase_ends_as_an_uninterrupted_one(
         preset: str, tiny_sequence: Path, tmp_path: Path) -> None:

@@ -37,6 +37,7 @@ def _help(*args: str) -> str:
     return " ".join(result.output.split())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [(), ("run",), ("eval",)])
 def test_help_imports_neither_torch_nor_open3d(args: tuple[str, ...]) -> None:
     proc = subprocess.run([sys.executable, "-c", PROBE, *args, "--help"], capture_output=True,
@@ -88,6 +89,28 @@ def test_track_help_names_the_run_folder_option() -> None:
 
 
 def test_kind_names_match_the_workflow() -> None:
-    from slamcore.workflows.prepare import KINDS
+    from slamcore.workflows.prepare.prepare import KINDS
 
     assert tuple(KIND_NAMES) == tuple(KINDS)
+
+
+def test_choices_in_help_come_from_the_config_types() -> None:
+    from slamcore.config.checks import choices
+    from slamcore.config.sections import CullMode, Device, Extraction, Protocol
+
+    for command, flag, annotation, sep in (("run", "--device", Device, "|"),
+                                           ("eval", "--protocol", Protocol, " | "),
+                                           ("eval", "--cull", CullMode, " | "),
+                                           ("mesh", "--cull", CullMode, "|"),
+                                           ("mesh", "--extract", Extraction, " | ")):
+        after = _help(command).split(flag, 1)[1]
+        assert sep.join(choices(annotation)) in after.split(" --", 1)[0], (command, flag)
+
+
+def test_every_command_is_a_module_level_function() -> None:
+    import importlib
+
+    for info in app.registered_commands:
+        func = info.callback
+        assert func is not None and "<locals>" not in func.__qualname__, func
+        assert getattr(importlib.import_module(func.__module__), func.__name__) is func

@@ -18,10 +18,10 @@ from slamcore.formats.ply import read_ply
 from slamcore.formats.trajectory import read_matrix_rows, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.rays import backproject
-from slamcore.workflows.prepare import prepare
+from slamcore.workflows.prepare.prepare import prepare
+from tests.conftest import DATA
 from tests.present import present
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 TUM = DATA / "tum_fr1_xyz_37"
 REPLICA = DATA / "replica_office0_4frames"
 
@@ -51,6 +51,7 @@ def replica_seq(tmp_path_factory: pytest.TempPathFactory) -> Sequence:
     return Sequence(prepare(REPLICA, tmp_path_factory.mktemp("rep") / "seq").sequence_dir)
 
 
+@pytest.mark.slow
 def test_tum_round_trip(tum_seq: Sequence) -> None:
     assert tum_seq.intrinsics == Intrinsics(640, 480, 517.3, 516.5, 318.6, 255.3)
     assert len(tum_seq) == 37 and tum_seq.meta.depth_scale == 5000.0
@@ -97,6 +98,7 @@ def test_tum_bounds_hold_the_points(tum_seq: Sequence) -> None:
     assert ((pts >= lo) & (pts <= hi)).all(axis=1).mean() > 0.99
 
 
+@pytest.mark.slow
 def test_replica_round_trip(replica_seq: Sequence) -> None:
     assert replica_seq.intrinsics == Intrinsics(1200, 680, 600.0, 600.0, 599.5, 339.5)
     assert len(replica_seq) == 4 and replica_seq.meta.depth_scale == 6553.5

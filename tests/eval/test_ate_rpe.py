@@ -14,8 +14,7 @@ from slamcore.errors import EvaluationError
 from slamcore.eval.trajectory import associate, ate, rpe
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.geometry.quaternion import pose_from_tq, quat_to_matrix
-
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+from tests.conftest import DATA
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:
@@ -159,6 +158,7 @@ def _write_pair(tmp: Path) -> tuple[Path, Path, Trajectory, Trajectory]:
     return gt_path, est_path, read_tum(gt_path), read_tum(est_path)
 
 
+@pytest.mark.slow
 def test_ate_agrees_with_evo_ape(tmp_path: Path) -> None:
     gt_path, est_path, gt, est = _write_pair(tmp_path)
     evo = _evo_results("evo_ape", [str(gt_path), str(est_path), "-a"], tmp_path)

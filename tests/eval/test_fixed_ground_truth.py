@@ -21,11 +21,12 @@ from slamcore.formats.ply import write_ply
 from slamcore.formats.trajectory import Trajectory, read_tum, write_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import raycasting_scene
 from slamcore.mesh.cull_coslam import coslam_cull, coslam_masks, coslam_visibility
+from slamcore.mesh.raycast import raycasting_scene
 from slamcore.mesh.virtual_cameras import place_virtual_cameras
-from slamcore.workflows.evaluate import evaluate_files, read_sequence_info, run_cameras
-from slamcore.workflows.prepare import PrepareOptions, prepare
+from slamcore.workflows.evaluate.evaluate import evaluate_files
+from slamcore.workflows.evaluate.inputs import read_sequence_info, run_cameras
+from slamcore.workflows.prepare.prepare import PrepareOptions, prepare
 from tests.eval.eval_meshes import grid_plane, moved, room
 
 CFG = EvalConfig(protocol="coslam", samples=20_000, n_views=4, view_size=60, view_focal=36.0,
@@ -87,6 +88,7 @@ def _numbers(text: str) -> tuple[int, float, int]:
     return int(found[1]), float(found[2]), int(found[3])
 
 
+@pytest.mark.slow
 def test_two_runs_with_other_frames_score_against_the_same_ground_truth(
         rendered: Path, tmp_path: Path) -> None:
     every = _evaluate(rendered, slice(None), tmp_path / "every")
@@ -104,6 +106,7 @@ def test_two_runs_with_other_frames_score_against_the_same_ground_truth(
     assert record["virtual_cameras"] == a["virtual_cameras"] > 0
 
 
+@pytest.mark.slow
 def test_a_frame_subset_is_scored_against_its_source_s_ground_truth(rendered: Path,
                                                                      tmp_path: Path) -> None:
     from slamcore.data.subset import subset_sequence
@@ -117,6 +120,7 @@ def test_a_frame_subset_is_scored_against_its_source_s_ground_truth(rendered: Pa
     assert whole["accuracy_m"] == part["accuracy_m"]
 
 
+@pytest.mark.slow
 def test_the_ground_truth_against_itself_reads_the_reported_floor(rendered: Path,
                                                                   tmp_path: Path) -> None:
     cfg = dataclasses.replace(CFG, n_views=0)
@@ -134,6 +138,7 @@ def test_the_ground_truth_against_itself_reads_the_reported_floor(rendered: Path
     assert denser["accuracy_floor_m"] == pytest.approx(floor / 2, rel=0.15)  # ~ 1 / sqrt(N)
 
 
+@pytest.mark.slow
 def test_files_made_with_other_settings_are_recomputed(rendered: Path, tmp_path: Path,
                                                        caplog: pytest.LogCaptureFixture) -> None:
     seq = tmp_path / "seq"

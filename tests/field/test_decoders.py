@@ -8,6 +8,7 @@ import pytest
 import torch
 from torch import nn
 
+from slamcore.config.choice import DecoderChoice
 from slamcore.config.presets import DECODER_PRESETS, decoder_preset
 from slamcore.config.sections import DecoderConfig
 from slamcore.errors import ConfigError
@@ -33,6 +34,7 @@ def test_thesis_rule_sequence(layers: int, expected: list[str]) -> None:
     assert mlp.widths == (10, *([8] * (layers - 1)), 4)
 
 
+@pytest.mark.slow
 def test_single_activation_and_one_layer() -> None:
     assert activation_names("tanh", 3) == ("tanh", "tanh", None)
     one = MLP(5, 32, 1, 3, "relu")
@@ -75,6 +77,7 @@ def test_bad_sizes_raise(hidden: int, layers: int, key: str) -> None:
         sdf_decoder(cfg, 80)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(DECODER_PRESETS))
 def test_every_preset_builds(name: str) -> None:
     cfg = decoder_preset(name)
@@ -90,7 +93,7 @@ def test_alt_preset_shape_and_overrides() -> None:
     cfg = decoder_preset("swish-selu-mish-alt")
     assert sdf_decoder(cfg, 80).widths == (80, 128, 128, 128, 128, 16)
     assert color_decoder(cfg, 48).widths == (63, 128, 128, 3)
-    cfg = decoder_preset("relu", hidden=64, layers=3, color_layers=1)
+    cfg = DecoderChoice("relu", hidden=64, layers=3, color_layers=1).resolve(DecoderConfig())
     assert sdf_decoder(cfg, 80).widths == (80, 64, 64, 16)
     assert color_decoder(cfg, 48).widths == (63, 3)
 

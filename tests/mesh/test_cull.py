@@ -8,15 +8,10 @@ import pytest
 from slamcore.errors import ConfigError, DataError
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.meshdata import TriangleMesh
-from slamcore.mesh.cull import (
-    cull_mesh,
-    project,
-    ray_depth,
-    raycasting_scene,
-    render_depth,
-    subdivide,
-    visible_vertices,
-)
+from slamcore.mesh.cull import cull_mesh, visible_vertices
+from slamcore.mesh.faces import subdivide
+from slamcore.mesh.raycast import project, ray_depth, raycasting_scene, render_depth
+from tests.conftest import DATA
 
 INTR = Intrinsics(width=100, height=80, fx=100.0, fy=100.0, cx=49.5, cy=39.5)
 
@@ -116,12 +111,11 @@ def test_none_keeps_the_mesh_and_bad_inputs_are_errors() -> None:
 
 
 def test_real_replica_mesh_occlusion_is_a_subset_of_frustum() -> None:
-    from pathlib import Path
 
     from slamcore.formats.ply import read_ply
     from slamcore.formats.trajectory import read_matrix_rows
 
-    data = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+    data = DATA
     data = data / "replica_office0_4frames"
     if not (data / "office0_mesh.ply").exists():
         pytest.skip("shared Replica data not present")
@@ -171,7 +165,7 @@ def test_culling_a_huge_floor_keeps_only_the_seen_patch() -> None:
 
 
 def test_splitting_only_triangles_in_view_keeps_the_same_faces_in_the_same_order() -> None:
-    from slamcore.mesh.cull import keep_faces
+    from slamcore.mesh.faces import keep_faces
 
     # a floor of two 10 m triangles and a wall behind the camera, seen by two cameras
     # looking down at different spots: only the parts in view are split, to the same result

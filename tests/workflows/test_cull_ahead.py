@@ -1,4 +1,4 @@
-"""Culling the ground-truth mesh in a second process (slamcore/workflows/cull_ahead.py):
+"""Culling the ground-truth mesh in a second process (slamcore/workflows/evaluate/cull_ahead.py):
 the same mesh as culling it here, errors raised here, and used only where it pays."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from slamcore.formats.ply import read_ply
 from slamcore.formats.trajectory import read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.mesh.cull import cull_mesh
-from slamcore.workflows.cull_ahead import (
+from slamcore.workflows.evaluate.cull_ahead import (
     CullAhead,
     CullJob,
     split_faces_estimate,
@@ -32,6 +32,7 @@ def _cameras() -> tuple[np.ndarray, Intrinsics]:
     return poses, read_meta(SAMPLE / "sequence.json").intrinsics
 
 
+@pytest.mark.slow
 def test_the_child_culls_exactly_as_this_process_does() -> None:
     poses, intr = _cameras()
     cfg = EvalConfig(cull_max_edge=0.3)
@@ -45,6 +46,7 @@ def test_the_child_culls_exactly_as_this_process_does() -> None:
     np.testing.assert_array_equal(there.vertices, here.vertices)
 
 
+@pytest.mark.slow
 def test_an_error_in_the_child_is_raised_here(tmp_path: Path) -> None:
     poses, intr = _cameras()
     with CullAhead(CullJob(tmp_path / "missing.ply", poses, intr, EvalConfig())) as ahead:
@@ -68,10 +70,12 @@ def test_it_is_used_only_where_it_pays() -> None:
     assert not worth_culling_ahead(mesh, 40, EvalConfig(cull="none"), cores=2)
 
 
+@pytest.mark.slow
 def test_an_evaluation_gives_the_same_metrics_either_way(tmp_path: Path) -> None:
     from slamcore.formats.ply import write_ply
     from slamcore.geometry.meshdata import TriangleMesh
-    from slamcore.workflows.evaluate import CullCameras, evaluate_files
+    from slamcore.workflows.evaluate.evaluate import evaluate_files
+    from slamcore.workflows.evaluate.inputs import CullCameras
 
     poses, intr = _cameras()
     gt = read_ply(SAMPLE / "gt_mesh.ply")
@@ -95,6 +99,7 @@ def _worth_here(out: mp.Queue[bool]) -> None:
     out.put(worth_culling_ahead(read_ply(SAMPLE / "gt_mesh.ply"), 40, EvalConfig(), cores=2))
 
 
+@pytest.mark.slow
 def test_a_daemonic_process_never_starts_one() -> None:
     ctx = mp.get_context("spawn")
     out: mp.Queue[bool] = ctx.Queue()

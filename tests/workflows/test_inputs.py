@@ -1,4 +1,4 @@
-"""The checks made before the heavy modules load (slamcore/workflows/inputs.py): they load
+"""The checks made before the heavy modules load (slamcore/workflows/run/inputs.py): they load
 neither torch nor Open3D, and `slam run` / `slam map` refuse bad input with them alone.
 Evaluating a mesh file never loads torch (its start-up is a third of `slam eval MESH`)."""
 
@@ -10,8 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from slamcore.config import build_config
-from slamcore.workflows.inputs import open_inputs
+from slamcore.workflows.run.inputs import open_inputs
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sample_data"
@@ -32,13 +34,15 @@ for args in json.loads(sys.argv[1]):
 """
 
 
+@pytest.mark.slow
 def test_the_module_loads_neither_torch_nor_open3d() -> None:
-    code = "import sys, slamcore.workflows.inputs; print('torch' in sys.modules, 'open3d' in sys.modules)"
+    code = "import sys, slamcore.workflows.run.inputs; print('torch' in sys.modules, 'open3d' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT).stdout.split()
     assert out == ["False", "False"]
 
 
+@pytest.mark.slow
 def test_bad_input_is_refused_before_torch_loads(tmp_path: Path) -> None:
     broken = tmp_path / "seq"
     shutil.copytree(SAMPLE, broken)
@@ -58,6 +62,7 @@ def test_bad_input_is_refused_before_torch_loads(tmp_path: Path) -> None:
     assert not any((tmp_path / f"r{i}").exists() for i in range(1, 5))
 
 
+@pytest.mark.slow
 def test_mesh_evaluation_never_loads_torch(tmp_path: Path) -> None:
     gt = str(SAMPLE / "gt_mesh.ply")
     cases = [["eval", gt, "--gt", gt, "--points", "2000", "--views", "5",
