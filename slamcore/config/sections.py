@@ -114,6 +114,18 @@ class FieldConfig:
     truncation: float = setting(0.10, gt=0)
     #: Run the two MLPs under bfloat16 autocast (encodings and outputs stay float32).
     mlp_bf16: bool = False
+    #: The field's extent follows the data: when more than `grow_trigger` of a keyframe's
+    #: depth points fall outside the bounds, they grow to hold them (padded by
+    #: `grow_padding` m), the encodings start afresh and the field is refitted on the
+    #: keyframes for `grow_iterations` iterations. False: points outside are clamped to the
+    #: bounds, and the run says at which frame the view first left them.
+    grow: bool = False
+    #: Share of a keyframe's depth points outside the bounds that makes them grow.
+    grow_trigger: float = setting(0.02, gt=0, le=1)
+    #: Metres added around the points' box when the bounds grow.
+    grow_padding: float = setting(1.0, ge=0)
+    #: Iterations on the keyframes' rays that refit the field after the bounds grew.
+    grow_iterations: int = setting(100, ge=0)
 
 
 @dataclass(frozen=True)
@@ -235,6 +247,12 @@ class TrackingConfig:
     sdf_min_points: int = setting(200, ge=1)  # fewer in-band points: lost (odometry pose kept)
     sdf_damping: float = setting(1e-4, gt=0)  # initial LM damping, relative to the mean diagonal
     sdf_step_tol: float = setting(1e-5, gt=0)  # stop when the accepted step (rad, m) is smaller
+    #: Voxel size (m) of the observed-space set: the SDF alignment uses only the points that
+    #: fall where keyframes saw surface, and keeps the guess when too few do; 0 = all points.
+    sdf_observed_voxel: float = setting(0.0, ge=0)
+    #: Share of the SDF alignment's correction applied to the guess (1: all of it; smaller:
+    #: a complementary filter of the odometry's guess and the frame-to-model pose).
+    sdf_weight: float = setting(1.0, gt=0, le=1)
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,10 @@ SDF in truncation units, returned in metres (times `FieldConfig.truncation`). Co
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -57,6 +59,15 @@ class FieldDescription:
                 f"{self.grid_parameters + self.decoder_parameters} parameters")
 
 
+def state_bounds(state: Mapping[str, Any]) -> Tensor | None:
+    """The bounds a field's state dict was saved with (None for a layout without them).
+    Shape: (2, 3)."""
+    lower, extent = state.get("grid.lower"), state.get("grid.extent")
+    if not isinstance(lower, Tensor) or not isinstance(extent, Tensor):
+        return None
+    return torch.stack([lower, lower + extent]).float()
+
+
 @dataclass(frozen=True)
 class _Encoded:
     """Shape: both (N, L*F + 3*bins): [hash features | one-blob]; `split` = L*F."""
@@ -86,6 +97,30 @@ class SceneField(nn.Module):
 
     def _dtype(self) -> torch.dtype:
         return self.sdf_net.net[0].weight.dtype  # type: ignore[return-value]
+
+    @property
+    def bounds(self) -> Tensor:
+        """The box the encodings are normalised to. Shape: (2, 3) min / max corners, metres."""
+        lower: Tensor = self.grid.lower  # type: ignore[assignment]
+        extent: Tensor = self.grid.extent  # type: ignore[assignment]
+        return torch.stack([lower, lower + extent])
+
+    def rebound(self, bounds: Tensor, generator: torch.Generator | None = None) -> None:
+        """New encodings over `bounds` (the hash grid's features start afresh, as at
+        construction; the decoders keep their weights): the field's extent follows the
+        data. The parameters change: an optimiser over the old ones must be rebuilt."""
+        device = self.bounds.device
+        self.grid = HashGrid(self.cfg.encoding, bounds, generator).to(device)
+        self.blob = OneBlob(bounds, self.cfg.encoding.oneblob_bins,
+                            self.cfg.encoding.backend).to(device)
+
+    def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True,
+                        assign: bool = False) -> Any:
+        """As nn.Module's, over the bounds the state was saved with (a grown field)."""
+        saved = state_bounds(state_dict)
+        if saved is not None and not torch.equal(saved, self.bounds.to(saved)):
+            self.rebound(saved)
+        return super().load_state_dict(state_dict, strict, assign)
 
     def _mlp_context(self, points: Tensor) -> AbstractContextManager[object]:
         if not self.cfg.mlp_bf16:

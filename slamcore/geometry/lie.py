@@ -59,6 +59,18 @@ def apply_update(pose: Tensor, omega: Tensor, tau: Tensor) -> Tensor:
     return out
 
 
+def blend(a: Tensor, b: Tensor, weight: float) -> Tensor:
+    """The pose `weight` of the way from `a` to `b`: rotation along the SO(3) geodesic
+    (R_a exp(w log(R_a^T R_b))), translation linear (0: `a`, 1: `b`). Shape: (4, 4) each."""
+    if weight == 1.0:
+        return b
+    out = a.detach().clone()
+    rel = so3_log(a[:3, :3].T @ b[:3, :3])
+    out[:3, :3] = a[:3, :3] @ so3_exp(weight * rel)
+    out[:3, 3] = a[:3, 3] + weight * (b[:3, 3] - a[:3, 3])
+    return out
+
+
 def nearest_rigid(pose: Tensor) -> Tensor:
     """The rigid transform nearest to `pose` (rotation projected onto SO(3) by SVD, in
     float64): chained float32 products (constant velocity, odometry composition) otherwise

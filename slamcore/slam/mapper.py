@@ -69,6 +69,12 @@ class Mapper:
         #: Optional extra loss on the optimised poses (P, 4, 4) -> scalar (motion prior).
         self.prior: Callable[[Tensor], Tensor] | None = None
 
+    def reset_optimizer(self) -> None:
+        """A fresh optimiser over the field's parameters (after the field has been rebuilt
+        over new bounds), and the smoothness patch over them."""
+        self.optimizer = build_map_optimizer(self.field, self.cfg)
+        self.smoothness.bounds = self.field.bounds
+
     def _step_field(self, loss: Tensor, smooth: bool = False) -> None:
         """One optimiser step; `smooth` adds the feature-smoothness term, which Co-SLAM uses
         only in bundle adjustment (not in first-frame mapping; nor in our final refinement)."""

@@ -20,6 +20,7 @@ from slamcore.field.field import SceneField
 from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.lie import nearest_rigid
+from slamcore.geometry.rays import backproject
 from slamcore.slam.frames import FrameTensors, sample_pixels
 from slamcore.slam.frontend import build_frontend
 from slamcore.slam.keyframes import KeyframeStore
@@ -27,8 +28,10 @@ from slamcore.slam.loops import LoopCloser
 from slamcore.slam.mapper import Mapper, Refinement
 from slamcore.slam.motion_prior import GroundPrior, GroundReference, ground_reference
 from slamcore.slam.objective import Objective
+from slamcore.slam.observed import ObservedSpace
 from slamcore.slam.pose import constant_velocity
 from slamcore.slam.posegraph import PoseGraph
+from slamcore.slam.sdf_align import camera_points
 from slamcore.slam.smoothing import smooth_trajectory
 from slamcore.slam.smoothness import SmoothnessTerm
 from slamcore.slam.tracker import Tracker, TrackResult
@@ -93,6 +96,14 @@ class SlamSystem:
         self.prior_ref: GroundReference | None = None
         self.loops = (LoopCloser(cfg.loops, intrinsics, cfg.losses.depth_max)
                       if cfg.loops.enabled and mode == Mode.SLAM else None)
+        voxel = cfg.tracking.sdf_observed_voxel
+        self.observed = (ObservedSpace(voxel, bounds.device)
+                         if voxel > 0 and self.tracker.use_sdf else None)
+        self.tracker.observed = self.observed
+        #: Keyframes at which the field's bounds grew (`field.grow`), or, without growing,
+        #: at which the view left them.
+        self.grown: list[int] = []
+        self.bounds_left: list[int] = []
         #: Called as (done, total) after each of the first frame's mapping iterations.
         self.on_first_step: Callable[[int, int], None] | None = None
 
@@ -127,6 +138,7 @@ class SlamSystem:
         trains = self.mode != Mode.TRACK and not held
         mapped, map_loss = False, float("nan")
         if trains and first:
+            self._follow_data(frame.index, self._frame_points(frame, pose))
             map_loss, mapped = self.mapper.initialise(frame, pose, self.on_first_step), True
         elif trains and n % self.cfg.mapping.map_every == 0:
             pose, map_loss = self._map(frame, pose)
@@ -214,11 +226,56 @@ class SlamSystem:
         n = max(1, int(self.cfg.mapping.keyframe_ray_fraction * h * w))
         s = sample_pixels(frame, self.intrinsics, n, 0, self.generator)
         self.keyframes.add(frame.index, pose, s.dirs, s.rgb, s.depth)
+        points = camera_points(s.dirs, s.depth, self.cfg.losses.depth_max)
+        world = points @ pose[:3, :3].T + pose[:3, 3]
+        if self.observed is not None:
+            self.observed.add(world)
+        self._follow_data(frame.index, world)
         if self.loops is not None:
             corrected = self.loops.add_keyframe(frame, self.keyframes.poses,
                                                 self.keyframes.frame_ids)
             if corrected is not None:  # frames follow: they are stored relative to keyframes
                 self.keyframes.set_poses(corrected)
+
+    def _frame_points(self, frame: FrameTensors, pose: Tensor, stride: int = 4) -> Tensor:
+        """World points of every `stride`-th depth pixel within the loss' depth range (no
+        random draw: the generator's stream stays as it is). Shape: -> (M, 3)."""
+        depth = frame.depth.clone()
+        depth[depth >= self.cfg.losses.depth_max] = 0
+        keep = torch.zeros_like(depth, dtype=torch.bool)
+        keep[::stride, ::stride] = True
+        return backproject(self.intrinsics, torch.where(keep, depth, torch.zeros_like(depth)),
+                           pose)
+
+    def _follow_data(self, index: int, points: Tensor) -> None:
+        """Grow the field's bounds when a keyframe's points leave them (`field.grow`), or say
+        once that they did. Shape: points (N, 3) world."""
+        bounds = self.field.bounds.to(points)
+        outside = float(((points < bounds[0]) | (points > bounds[1])).any(-1).double().mean()
+                        ) if len(points) else 0.0
+        cfg = self.cfg.field
+        if outside <= cfg.grow_trigger:
+            return
+        if not cfg.grow:
+            if not self.bounds_left:
+                log.warning("frame %d: %.0f %% of its depth points lie outside the field's "
+                            "bounds and are clamped to them; pass --bounds to `slam prepare`, "
+                            "or --set field.grow=true", index, 100 * outside)
+            self.bounds_left.append(index)
+            return
+        q = cfg.grow_trigger / 4  # the new box leaves out far fewer than would trigger again
+        lo = torch.quantile(points.float(), q, dim=0).to(bounds) - cfg.grow_padding
+        hi = torch.quantile(points.float(), 1 - q, dim=0).to(bounds) + cfg.grow_padding
+        new = torch.stack([torch.minimum(bounds[0], lo), torch.maximum(bounds[1], hi)])
+        log.info("frame %d: %.0f %% of its depth points lie outside the field's bounds: growing "
+                 "them to %s .. %s m%s", index, 100 * outside, _fmt(new[0]), _fmt(new[1]),
+                 f" and refitting the field ({cfg.grow_iterations} iterations on "
+                 f"{len(self.keyframes)} keyframes)" if len(self.keyframes) else "")
+        self.field.rebound(new.to(self.field.bounds), self.generator)
+        self.mapper.reset_optimizer()
+        self.grown.append(index)
+        if cfg.grow_iterations > 0 and len(self.keyframes):
+            self.mapper.refinement(self.keyframes, cfg.grow_iterations, False).run()
 
     def loop_summary(self) -> dict[str, object] | None:
         """The keyframe graph for the run folder (loops.json); None without loop closure."""
@@ -286,13 +343,19 @@ class SlamSystem:
                                            self.prior_ref.height[None]])}
                if self.prior_ref is not None else {}),
             **({"loops": self.loops.state()} if self.loops is not None else {}),
+            **({"observed": self.observed.state()} if self.observed is not None else {}),
+            "grown": list(self.grown),
         }
 
     def load_state(self, state: dict[str, object], device: torch.device,
                    ray_chunks: Sequence[dict[str, Tensor]] = ()) -> None:
         """Restore from `state()` output (and the ray chunks saved beside it, if any)."""
+        table = self.field.grid.table
         self.field.load_state_dict(state["field"])  # type: ignore[arg-type]
+        if self.field.grid.table is not table:  # saved over other (grown) bounds
+            self.mapper.reset_optimizer()
         self.mapper.optimizer.load_state_dict(state["map_optimizer"])  # type: ignore[arg-type]
+        self.grown = list(state.get("grown", []))  # type: ignore[call-overload]
         self.keyframes = KeyframeStore.from_state(state["keyframes"], device,  # type: ignore[arg-type]
                                                   ray_chunks)
         self.graph = PoseGraph.from_state(state["graph"], device)  # type: ignore[arg-type]
@@ -300,6 +363,8 @@ class SlamSystem:
         self.tracker.recent = list(state["tracker_recent"])  # type: ignore[call-overload]
         if self.loops is not None and "loops" in state:
             self.loops.load_state(state["loops"])  # type: ignore[arg-type]
+        if self.observed is not None and "observed" in state:
+            self.observed.load_state(state["observed"])  # type: ignore[arg-type]
         c = state["counters"]
         self.counters = SystemCounters(c["processed"], c["lost"], c["skipped"],  # type: ignore[index]
                                        list(c["lost_frames"]),  # type: ignore[index]
@@ -309,3 +374,7 @@ class SlamSystem:
         if "motion_prior" in state and self.cfg.tracking.motion_prior == "ground":
             v = state["motion_prior"].to(device)  # type: ignore[attr-defined]
             self._set_prior(GroundReference(v[:3], v[3:6], v[6], "resumed"))
+
+
+def _fmt(v: Tensor) -> str:
+    return "(" + ", ".join(f"{float(x):.2f}" for x in v) + ")"

@@ -21,8 +21,10 @@ from slamcore.config.sections import TrackingMethod
 from slamcore.errors import ConfigError
 from slamcore.field.protocol import SceneFieldProtocol
 from slamcore.geometry.intrinsics import Intrinsics
+from slamcore.geometry.lie import blend
 from slamcore.slam.frames import FrameTensors, sample_pixels
 from slamcore.slam.objective import Objective
+from slamcore.slam.observed import ObservedSpace
 from slamcore.slam.pose import PoseUpdates, relative_motion
 from slamcore.slam.sdf_align import SdfAligner, SdfAlignResult, SdfAlignSettings, camera_points
 
@@ -79,6 +81,9 @@ class Tracker:
         self.prior: Callable[[Tensor], Tensor] | None = None
         self.use_sdf, self.use_render = tracking_stages(cfg.method)
         self.aligner = SdfAligner(SdfAlignSettings.from_tracking(cfg, objective.truncation))
+        #: Where the map has seen surface (set by the system): the SDF stage aligns only the
+        #: points that fall there, and is skipped when too few do.
+        self.observed: ObservedSpace | None = None
 
     def track(self, frame: FrameTensors, guess: Tensor) -> TrackResult:
         """Track `frame` from the predicted pose `guess`; lost frames keep the prediction."""
@@ -86,11 +91,11 @@ class Tracker:
             return self._lost(guess, f"frame {frame.index}: too few valid depth pixels")
         start = guess
         with _frozen(self.field):
-            if self.use_sdf:
-                aligned = self._align_sdf(frame, guess)
-                if not aligned.ok:
-                    return self._lost(guess, f"frame {frame.index}: {aligned.reason}")
-                start = aligned.pose
+            aligned = self._align_sdf(frame, guess) if self.use_sdf else None
+            if aligned is not None and not aligned.ok:
+                return self._lost(guess, f"frame {frame.index}: {aligned.reason}")
+            if aligned is not None:
+                start = blend(guess, aligned.pose, self.cfg.sdf_weight)
             sample = sample_pixels(frame, self.intrinsics, self.cfg.n_rays, self.cfg.border,
                                    self.generator)
             # without the render stage one evaluation remains: the loss the lost check reads
@@ -98,10 +103,19 @@ class Tracker:
             pose, loss, iters = self._optimise(start, sample, iterations)
         return self._check_health(frame.index, guess, pose, loss, iters)
 
-    def _align_sdf(self, frame: FrameTensors, guess: Tensor) -> SdfAlignResult:
+    def _align_sdf(self, frame: FrameTensors, guess: Tensor) -> SdfAlignResult | None:
+        """Frame-to-model alignment of the frame's points that fall in observed space (all of
+        them without an `observed` set); None, keeping the guess, when fewer than
+        `tracking.sdf_min_points` do (the view has turned towards unmapped space)."""
         s = sample_pixels(frame, self.intrinsics, self.cfg.sdf_points, self.cfg.border,
                           self.generator)
         points = camera_points(s.dirs, s.depth, self.objective.losses.depth_max)
+        if self.observed is not None:
+            points = points[self.observed.contains(points @ guess[:3, :3].T + guess[:3, 3])]
+            if len(points) < self.cfg.sdf_min_points:
+                log.debug("frame %d: %d points in mapped space: SDF alignment skipped",
+                          frame.index, len(points))
+                return None
         return self.aligner.align(self.field, points, guess)
 
     def _optimise(self, guess: Tensor, sample, iterations: int) -> tuple[Tensor, float, int]:  # type: ignore[no-untyped-def]

@@ -98,14 +98,15 @@ def field_mesh(field: SceneField, bounds: np.ndarray, voxel: float, chunk: int,
 
 
 def cull_to_run_cameras(mesh: TriangleMesh, run: RunFolder, seq: Sequence, mode: str,
-                        ) -> TriangleMesh:
-    """Keep what the run's estimated cameras saw ("frustum" or "occlusion")."""
+                        bounds: np.ndarray) -> TriangleMesh:
+    """Keep what the run's estimated cameras saw ("frustum" or "occlusion"), no farther
+    than the field's bounds are long. Shape: bounds (2, 3)."""
     if mode == "none":
         return mesh
     if not run.poses_path.is_file():
         raise RunFolderError(f"{run.path} has no poses.tum to cull the mesh with")
     poses = read_tum(run.poses_path).poses
-    return cull_mesh(mesh, poses, seq.intrinsics, mode, max_depth=float(np.ptp(seq.bounds, axis=0).max()))
+    return cull_mesh(mesh, poses, seq.intrinsics, mode, max_depth=float(np.ptp(bounds, axis=0).max()))
 
 
 def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
@@ -126,7 +127,7 @@ def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
     device = resolve_device(device_name)
     field, seq = load_field(run, device)
     voxel = voxel or cfg.mesh.voxel_size
-    bounds = np.asarray(seq.bounds)
+    bounds = field.bounds.cpu().double().numpy()  # the sequence's, or grown (field.grow)
     if method == COSLAM_EXTRACTION:
         band = cfg.mesh.extract_truncations * cfg.field.truncation
         mesh = field_mesh(field, bounds, voxel, cfg.mesh.chunk, band=band)
@@ -134,7 +135,7 @@ def mesh_run(run_dir: Path, voxel: float | None = None, out: Path | None = None,
         band = 0.0
         mesh = field_mesh(field, bounds, voxel, cfg.mesh.chunk, observed_points(run),
                           cfg.mesh.observed_radius)
-    mesh = cull_to_run_cameras(mesh, run, seq, cull or cfg.mesh.cull)
+    mesh = cull_to_run_cameras(mesh, run, seq, cull or cfg.mesh.cull, bounds)
     path = write_ply(out or run.mesh_path, mesh)
     sidecar = write_origin(path, MeshOrigin(extract=method, voxel_size=voxel, band_m=band))
     return MeshResult(path, len(mesh.vertices), len(mesh.faces), method, (path, sidecar))

@@ -145,7 +145,7 @@ def _render_all(field: SceneField, seq: Sequence, cfg: SlamConfig,
     device = next(field.parameters()).device
     intr = seq.intrinsics
     h, w = len(range(0, intr.height, opts.stride)), len(range(0, intr.width, opts.stride))
-    empty = outside_bounds(poses, np.asarray(seq.bounds))
+    empty = outside_bounds(poses, field.bounds.cpu().double().numpy())
     if empty.any():
         log.warning("%d of %d cameras lie outside the scene bounds (first: %d): rendered empty",
                     int(empty.sum()), len(poses), int(np.argmax(empty)))

@@ -168,3 +168,29 @@ def test_frame_without_depth_in_band_is_lost() -> None:
 
 def test_default_method_is_render() -> None:
     assert TrackingConfig().method == "render"
+
+
+def test_a_view_of_unmapped_space_keeps_the_guess_without_being_lost() -> None:
+    # The same frame, its points 1 m away: with an observed set that holds none of them the
+    # SDF stage is skipped (the guess goes on to the rendered check), not counted as lost;
+    # once the set holds them the stage runs and finds them out of the band (lost).
+    from slamcore.slam.observed import ObservedSpace
+
+    cfg = preset("tiny")
+    tracking = dataclasses.replace(cfg.tracking, method="sdf", sdf_points=256,
+                                   sdf_min_points=50)
+    intr = Intrinsics(width=40, height=30, fx=30.0, fy=30.0, cx=20.0, cy=15.0)
+    frame = FrameTensors(3, 0.0, torch.zeros(30, 40, 3, dtype=torch.float64),
+                         torch.ones(30, 40, dtype=torch.float64))
+    tracker = Tracker(tracking, Spheres(), Objective(cfg.render, cfg.losses, 0.05), intr,
+                      make_generator(0))
+    tracker.observed = ObservedSpace(0.1)
+    tracker.observed.add(sphere_points(200))  # seen: the spheres, not the wall at 1 m
+    guess = torch.eye(4, dtype=torch.float64)
+    assert tracker._align_sdf(frame, guess) is None
+    dense = torch.stack(torch.meshgrid(torch.linspace(-0.7, 0.7, 15),
+                                       torch.linspace(-0.55, 0.55, 12), indexing="ij"), -1)
+    tracker.observed.add(torch.cat([dense.reshape(-1, 2).double(),
+                                    torch.ones(180, 1, dtype=torch.float64)], 1))
+    result = tracker._align_sdf(frame, guess)
+    assert result is not None and not result.ok and "band" in result.reason

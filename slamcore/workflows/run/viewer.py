@@ -113,7 +113,7 @@ class RerunViewer:
         due = self.opts.mesh_every > 0 and len(kf) - self._meshed_at >= self.opts.mesh_every
         if due or (self._meshed_at == 0 and self.opts.mesh_every > 0):
             self._meshed_at = len(kf)
-            self._mesh(system, np.asarray(sequence.bounds))
+            self._mesh(system, system.field.bounds.cpu().double().numpy())
 
     def _mesh(self, system: SlamSystem, bounds: NDArray[np.float64]) -> None:
         voxel = float(np.ptp(bounds, axis=0).max()) / self.opts.mesh_cells
