@@ -11,6 +11,7 @@ Sequences (from ../shared/data, prepared once into WORK/seqs/):
 - `office0`: Replica office0 rendered from its mesh along all 2000 poses at 320x181, with
   the sensor noise model (`--noise`, seed 0);
 - `rpy`, `xyz`: the TUM fr1/rpy (150) and fr1/xyz (37) clips, at 320x240;
+- `warehouse`: the generator's ground-vehicle drive (200 frames, 320x240, sensor noise);
 - `--extra`: any TUM or 7-Scenes folder, at 320x240.
 Each run is `slam run SEQ --realtime --offline [--set ...]` in a fresh process (the preset
 the sequence's kind picks: `realtime-tum` for TUM, `realtime` otherwise), into
@@ -59,6 +60,8 @@ class Source:
     trajectory: Path | None = None
     size: str | None = None
     noise: bool = False
+    frames: str | None = None
+    scene: str | None = None
 
 
 def sources(names: list[str], extra: list[Path]) -> list[Source]:
@@ -69,11 +72,13 @@ def sources(names: list[str], extra: list[Path]) -> list[Source]:
                           trajectory=office0 / "office0" / "traj.txt", noise=True),
         "rpy": Source("rpy", DATA / "tum_fr1_rpy_150", resize="320x240"),
         "xyz": Source("xyz", DATA / "tum_fr1_xyz_37", resize="320x240"),
+        "warehouse": Source("warehouse", Path("synthetic"), resize="320x240", noise=True,
+                            frames="200", scene="warehouse"),
     }
     unknown = [n for n in names if n not in known]
     if unknown:
         raise SystemExit(f"unknown sequence {unknown} (valid: {', '.join(known)})")
-    out = [known[n] for n in names if known[n].path.exists()]
+    out = [known[n] for n in names if known[n].scene or known[n].path.exists()]
     return out + [Source(Path(p).resolve().name, Path(p), resize="320x240") for p in extra]
 
 
@@ -83,9 +88,9 @@ def prepared(src: Source, work: Path, with_poses: bool) -> Path:
 
     out = work / "seqs" / f"{src.name}-{'with' if with_poses else 'without'}"
     if not (out / "sequence.json").is_file():
-        prepare(src.path, out, options=PrepareOptions(
+        prepare(str(src.path) if src.scene else src.path, out, options=PrepareOptions(
             resize=src.resize, trajectory=src.trajectory, size=src.size, noise=src.noise,
-            keep_poses=with_poses))
+            frames=src.frames, scene=src.scene, keep_poses=with_poses))
     return out
 
 
@@ -175,16 +180,34 @@ def table(rows: list[Row]) -> str:
     return head + body
 
 
+def spread(rows: list[Row]) -> str:
+    """Per sequence and preparation: the ATE of each repeat, and max - min as a share of
+    the mean."""
+    groups: dict[tuple[str, str], list[float]] = {}
+    for r in rows:
+        if r.method.startswith("slam"):
+            groups.setdefault((r.sequence, r.prepared), []).append(r.ate_cm)
+    lines = ["\n| sequence | prepared | runs | ATE RMSE cm, each run | spread (max - min) / mean |",
+             "|---|---|---:|---|---:|"]
+    for (name, prep), values in groups.items():
+        rel = (max(values) - min(values)) / float(np.mean(values)) * 100
+        lines.append(f"| {name} | {prep} poses | {len(values)} | "
+                     f"{', '.join(f'{v:.2f}' for v in values)} | {rel:.1f} % |")
+    return "\n".join(lines) + "\n"
+
+
 def _args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 epilog=__doc__.split("\n\n", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--work", type=Path, default=BENCH_OUT / "long")
     p.add_argument("--label", default="preset", help="names this variant's run folders")
-    p.add_argument("--sequences", default="7scenes,office0,rpy,xyz")
+    p.add_argument("--sequences", default="7scenes,office0,rpy,xyz,warehouse")
     p.add_argument("--extra", type=Path, action="append", default=[])
     p.add_argument("--prepared", default="without,with")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--repeat", type=int, default=1, help="run each command this many times "
+                   "(the same command, the preset's threads): the run-to-run spread")
     p.add_argument("--no-peers", action="store_true")
     p.add_argument("--out", type=Path, default=None)
     return p.parse_args(argv)
@@ -202,14 +225,17 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"{src.path} has no ground truth to score against")
         for prep in [p for p in args.prepared.split(",") if p]:
             seq = with_seq if prep == "with" else prepared(src, args.work, False)
-            out = args.work / "runs" / args.label / f"{src.name}-{prep}"
-            rows.append(slam_row(src.name, prep, seq, gt, out, args.sets))
-            print(table(rows[-1:]).splitlines()[-1], flush=True)
+            for r in range(args.repeat):
+                label = args.label if r == 0 else f"{args.label}-r{r}"
+                out = args.work / "runs" / label / f"{src.name}-{prep}"
+                rows.append(slam_row(src.name, prep, seq, gt, out, args.sets))
+                print(table(rows[-1:]).splitlines()[-1], flush=True)
         if not args.no_peers:
             rows += peer_rows(src.name, with_seq, gt)
     text = (f"`{command}` (label `{args.label}`; `--set` {' '.join(args.sets) or 'none'})\n\n"
             f"Machine: {platform.node()}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}; "
-            f"{time.strftime('%Y-%m-%d %H:%M')}; commit {_commit()}.\n\n" + table(rows))
+            f"{time.strftime('%Y-%m-%d %H:%M')}; commit {_commit()}.\n\n" + table(rows)
+            + (spread(rows) if args.repeat > 1 else ""))
     out = args.out or args.work / f"long_sequences-{args.label}.md"
     atomic_write_text(out, text)
     print(text)

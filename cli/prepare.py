@@ -90,6 +90,9 @@ def _summary(result: PrepareResult) -> None:
     gt = f"yes ({m.n_gt_valid}/{m.n_frames} frames)" if m.has_gt else "no"
     out.print(f"ground truth poses: {gt}; mesh: {'yes' if m.has_gt_mesh else 'no'}",
               highlight=False)
+    if result.assumed_fps is not None:
+        out.print(f"timestamps: none in the source; frames 1/{result.assumed_fps:g} s apart "
+                  "(--fps sets the rate)", highlight=False)
     if result.skipped:
         shown = ", ".join(map(str, result.skipped[:20])) + (" ..." if len(result.skipped) > 20
                                                              else "")
@@ -154,6 +157,9 @@ def prepare_cmd(
     undistort: bool = typer.Option(True, "--undistort/--no-undistort",
                                    help="Undistort colour (TUM fr1/fr2)."),
     scene: str = typer.Option(None, "--scene", help="synthetic: scene name."),
+    fps: float = typer.Option(None, "--fps", help="Frame rate of a source without timestamps "
+                              "(7-Scenes, Replica, ScanNet, a folder, a 4x4 trajectory) "
+                              "[default: 30]."),
     rgb_topic: str = typer.Option(None, "--rgb-topic", help="ROS bag: colour image topic."),
     depth_topic: str = typer.Option(None, "--depth-topic", help="ROS bag: depth image topic."),
     info_topic: str = typer.Option(None, "--info-topic", help="ROS bag: CameraInfo topic."),
@@ -175,7 +181,7 @@ def prepare_cmd(
         bounds_padding=bounds_padding, fx=fx, fy=fy, cx=cx, cy=cy, depth_scale=depth_scale,
         trajectory=traj, tum_camera=tum_camera.value if tum_camera else None,
         undistort=undistort, scene=scene, size=size, rgb_topic=rgb_topic,
-        depth_topic=depth_topic, info_topic=info_topic, pose_topic=pose_topic)
+        depth_topic=depth_topic, info_topic=info_topic, pose_topic=pose_topic, fps=fps)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TimeRemainingColumn())
     with Progress(*columns, console=console, transient=True) as bar:

@@ -131,11 +131,12 @@ def realtime() -> SlamConfig:
     return dataclasses.replace(
         base,
         preset="realtime",
-        field=dataclasses.replace(base.field, encoding=enc),
+        field=dataclasses.replace(base.field, encoding=enc, grow=True),
         render=dataclasses.replace(base.render, n_uniform=12, n_surface=11),
         losses=dataclasses.replace(base.losses, smooth=0.0),
         tracking=dataclasses.replace(base.tracking, iterations=1, n_rays=256, border=10,
-                                     lr_rot=2e-3, lr_trans=2e-3, frontend="open3d"),
+                                     lr_rot=2e-3, lr_trans=2e-3, frontend="open3d",
+                                     method="sdf", sdf_weight=0.3),
         mapping=dataclasses.replace(base.mapping, first_iterations=60, iterations=3,
                                     n_rays=512, min_current_rays=64, keyframe_ray_fraction=0.5,
                                     final_iterations=1000, final_pose_update_every=1,
@@ -159,7 +160,7 @@ def realtime_tum() -> SlamConfig:
     return dataclasses.replace(
         base, preset="realtime-tum",
         tracking=dataclasses.replace(base.tracking, frontend_method="hybrid",
-                                     frontend_iterations=40),
+                                     frontend_iterations=40, method="render"),
         mapping=dataclasses.replace(base.mapping, pose_lr_rot=3e-3, pose_lr_trans=3e-3,
                                     keyframe_ray_fraction=0.05, final_iterations=500))
 

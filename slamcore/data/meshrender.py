@@ -19,7 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.data.frame import Frame
-from slamcore.data.parsers.common import checked_pose, numbered_files, read_matrix_text
+from slamcore.data.parsers.common import (
+    DEFAULT_FPS,
+    checked_pose,
+    frame_times,
+    numbered_files,
+    read_matrix_text,
+)
 from slamcore.data.raycast import (
     MeshCaster,
     camera_rays,
@@ -44,9 +50,9 @@ MESH_SUFFIXES = (".ply",)
 _POSE_FILE = r"frame-(\d+)\.pose\.txt"
 
 
-def _matrix_rows(path: Path) -> Trajectory:
+def _matrix_rows(path: Path, fps: float | None) -> Trajectory:
     poses = read_matrix_rows(path)
-    return Trajectory(np.arange(len(poses), dtype=np.float64),
+    return Trajectory(np.asarray(frame_times(len(poses), fps)),
                       _rigid(poses, [f"{path}:{i + 1}" for i in range(len(poses))]))
 
 
@@ -57,39 +63,52 @@ def _rigid(poses: NDArray[np.float64], where: list[str]) -> NDArray[np.float64]:
     return poses
 
 
-def _stacked_4x4(path: Path, n_numbers: int) -> Trajectory:
+def _stacked_4x4(path: Path, n_numbers: int, fps: float | None) -> Trajectory:
     if n_numbers % 16:
         raise FormatError(f"{path}: {n_numbers} numbers are not whole 4x4 matrices")
     poses = read_matrix_text(path, n_numbers // 16 * 4, 4).reshape(-1, 4, 4)
     where = [f"{path}: matrix {i + 1} (line {4 * i + 1})" for i in range(len(poses))]
-    return Trajectory(np.arange(len(poses), dtype=np.float64), _rigid(poses, where))
+    return Trajectory(np.asarray(frame_times(len(poses), fps)), _rigid(poses, where))
 
 
-def _pose_folder(path: Path) -> Trajectory:
+def _pose_folder(path: Path, fps: float | None) -> Trajectory:
     files = numbered_files(path, _POSE_FILE)
     if not files:
         raise DataError(f"trajectory folder {path} holds no frame-*.pose.txt files")
     numbers = sorted(files)
     poses = np.stack([read_matrix_text(files[n], 4, 4) for n in numbers])
-    return Trajectory(np.asarray(numbers, dtype=np.float64),
+    rate = DEFAULT_FPS if fps is None else fps
+    return Trajectory(np.asarray(numbers, dtype=np.float64) / rate,
                       _rigid(poses, [str(files[n]) for n in numbers]))
 
 
-def read_trajectory(path: Path) -> Trajectory:
-    """Poses of a trajectory in any of the module's formats, told by the numbers per line."""
+def has_times(path: Path) -> bool:
+    """Whether a trajectory file carries timestamps (TUM does; the 4x4 formats do not)."""
     path = Path(path)
     if path.is_dir():
-        return _pose_folder(path)
+        return False
+    rows = [line.replace(",", " ").split() for line in
+            read_text(path, "trajectory file", DataError).splitlines()]
+    return {len(r) for r in rows if r and not r[0].startswith("#")} == {8}
+
+
+def read_trajectory(path: Path, fps: float | None = None) -> Trajectory:
+    """Poses of a trajectory in any of the module's formats, told by the numbers per line;
+    the formats without timestamps get frame k at k / fps seconds (DEFAULT_FPS when None;
+    a pose folder's frame numbers are its k)."""
+    path = Path(path)
+    if path.is_dir():
+        return _pose_folder(path, fps)
     text = read_text(path, "trajectory file", DataError)
     rows = [line.replace(",", " ").split() for line in text.splitlines()]
     rows = [r for r in rows if r and not r[0].startswith("#")]
     widths = {len(r) for r in rows}
     if widths == {16}:
-        return _matrix_rows(path)
+        return _matrix_rows(path, fps)
     if widths == {8}:
         return read_tum(path)
     if widths == {4}:
-        return _stacked_4x4(path, 4 * len(rows))
+        return _stacked_4x4(path, 4 * len(rows), fps)
     raise FormatError(f"{path}: not a trajectory: expected lines of 16 numbers (Replica "
                       "traj.txt), 8 (TUM) or 4 (4x4 matrices), found lines of "
                       f"{', '.join(map(str, sorted(widths))) or 'nothing'}")

@@ -44,6 +44,8 @@ def test_prints_what_it_wrote_and_reads_back(room: tuple[Path, Path], tmp_path: 
                  "gt_mesh.ply"):
         assert f"wrote {out / name}" in result.stdout
     assert "render, 6 frames, 40x30" in result.stdout
+    assert "timestamps: none in the source; frames 1/30 s apart (--fps sets the rate)" in \
+        " ".join(result.stdout.split())
     seq = Sequence(out)
     assert seq.meta.preprocessing.noise and len(seq) == 6
 

@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 from slamcore.data.meshrender import (
     REPLICA_CAMERA,
     MeshSequence,
+    has_times,
     read_trajectory,
     vertex_colors_or_grey,
 )
@@ -125,11 +126,17 @@ def _formats(folder: Path, traj: Trajectory) -> dict[str, Path]:
 
 
 def test_every_trajectory_format_gives_the_same_poses(tmp_path: Path) -> None:
+    # TUM keeps its own times; the 4x4 formats have none: frame k at k / fps (30 Hz default)
     traj = Trajectory(np.arange(4.0), poses(4))
     for name, path in _formats(tmp_path / "t", traj).items():
-        got = read_trajectory(path)
+        got, at_10 = read_trajectory(path), read_trajectory(path, fps=10.0)
         np.testing.assert_allclose(got.poses, traj.poses, atol=1e-8, err_msg=name)
-        np.testing.assert_allclose(got.timestamps, traj.timestamps, err_msg=name)
+        timed = name == "tum"
+        assert has_times(path) == timed
+        np.testing.assert_allclose(got.timestamps, traj.timestamps / (1 if timed else 30),
+                                   err_msg=name)
+        np.testing.assert_allclose(at_10.timestamps, traj.timestamps / (1 if timed else 10),
+                                   err_msg=name)
 
 
 def test_non_rigid_pose_names_the_line(tmp_path: Path) -> None:
@@ -162,7 +169,8 @@ def test_prepare_frames_and_resize(room: tuple[Path, Path, Trajectory], tmp_path
     assert len(seq) == 3 and seq.meta.source_format == "render"
     assert seq.intrinsics == Intrinsics(60, 34, 30.0, 30.0, 29.5, 16.5)  # Replica's, halved
     assert seq.meta.preprocessing.resize == (60, 34)
-    np.testing.assert_array_equal(seq.timestamps, [2, 5, 8])
+    np.testing.assert_allclose(seq.timestamps, np.array([2, 5, 8]) / 30, atol=1e-6)  # 30 Hz
+    assert result.assumed_fps == 30.0
     np.testing.assert_allclose(present(seq.gt_poses), traj.poses[[2, 5, 8]], atol=1e-6)
     for k, i in enumerate((2, 5, 8)):  # rendered at the output size, not resized after
         want = analytic_box_depth(traj.poses[i], seq.intrinsics)
@@ -183,7 +191,8 @@ def test_prepare_skips_frames_that_see_nothing(room: tuple[Path, Path, Trajector
     assert result.skipped == (1, 4)
     seq = Sequence(result.sequence_dir)
     assert len(seq) == 8
-    np.testing.assert_array_equal(seq.timestamps, [0, 2, 3, 5, 6, 7, 8, 9])
+    np.testing.assert_allclose(seq.timestamps, np.array([0, 2, 3, 5, 6, 7, 8, 9]) / 30,
+                               atol=1e-6)
     with pytest.raises(DataError, match="no frame of the selection sees the mesh"):
         prepare(mesh, tmp_path / "none", options=PrepareOptions(trajectory=path, frames="1:2",
                                                                 size="40x30"))

@@ -19,7 +19,7 @@ from slamcore.formats.trajectory import read_matrix_rows, read_tum
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.geometry.rays import backproject
 from slamcore.workflows.prepare.prepare import prepare
-from tests.conftest import DATA
+from tests.conftest import DATA, shared_data
 from tests.present import present
 
 TUM = DATA / "tum_fr1_xyz_37"
@@ -102,7 +102,7 @@ def test_tum_bounds_hold_the_points(tum_seq: Sequence) -> None:
 def test_replica_round_trip(replica_seq: Sequence) -> None:
     assert replica_seq.intrinsics == Intrinsics(1200, 680, 600.0, 600.0, 599.5, 339.5)
     assert len(replica_seq) == 4 and replica_seq.meta.depth_scale == 6553.5
-    np.testing.assert_array_equal(replica_seq.timestamps, [0, 1, 2, 3])
+    np.testing.assert_allclose(replica_seq.timestamps, np.arange(4) / 30, atol=1e-6)  # 30 Hz
     traj = read_matrix_rows(REPLICA / "office0" / "traj.txt")
     np.testing.assert_allclose(present(replica_seq.gt_poses), traj[:4], atol=1e-7)
     assert replica_seq.gt_mesh_path is not None
@@ -131,3 +131,19 @@ def test_real_layouts_are_detected(path: Path) -> None:
     assert kind == ("replica" if "replica" in str(path) else "tum")
     raw = PARSERS[kind][1](root, ParserOptions())
     assert len(raw) in (4, 37, 150) and raw.gt_poses is not None
+
+
+def test_a_source_without_timestamps_is_timed_at_the_given_rate(tmp_path: Path) -> None:
+    # 7-Scenes has no timestamps: 30 Hz unless --fps says otherwise, and the result says so
+    from slamcore.workflows.prepare.prepare import PrepareOptions
+
+    src = shared_data("sevenscenes_1000")
+    at_30 = prepare(src, tmp_path / "a", options=PrepareOptions(frames="0:4:1", resize="80x60"))
+    at_15 = prepare(src, tmp_path / "b", options=PrepareOptions(frames="0:4:1", resize="80x60",
+                                                                  fps=15.0))
+    assert (at_30.assumed_fps, at_15.assumed_fps) == (30.0, 15.0)
+    np.testing.assert_allclose(Sequence(tmp_path / "a").timestamps, np.arange(4) / 30, atol=1e-6)
+    np.testing.assert_allclose(Sequence(tmp_path / "b").timestamps, np.arange(4) / 15, atol=1e-6)
+    tum = prepare(shared_data("tum_fr1_xyz_37"), tmp_path / "c",
+                  options=PrepareOptions(frames="0:3:1", resize="80x60", fps=15.0))
+    assert tum.assumed_fps is None  # TUM's own timestamps are kept

@@ -29,6 +29,17 @@ log = logging.getLogger(__name__)
 
 #: Rotation orthonormality tolerance for poses read from datasets.
 RIGID_TOL = 1e-3
+#: The frame rate assumed for a source without timestamps (7-Scenes, Replica, ScanNet, a
+#: plain folder, a rendered trajectory without times) when `--fps` does not give one.
+DEFAULT_FPS = 30.0
+
+
+def frame_times(n: int, fps: float | None) -> list[float]:
+    """Timestamps of `n` frames `1 / fps` seconds apart (DEFAULT_FPS when None), from 0."""
+    rate = DEFAULT_FPS if fps is None else fps
+    if not rate > 0:
+        raise DataError(f"--fps must be a positive frame rate, got {fps}")
+    return [k / rate for k in range(n)]
 
 
 @dataclass(frozen=True)
@@ -69,6 +80,21 @@ class RawSequence:
     gt_mesh: Path | None = None
     color_to_depth_size: bool = False
     depth_invalid_units: int | None = None
+    #: False: the source has no timestamps (its frames carry their frame numbers until
+    #: `timed` gives them times at a frame rate).
+    has_timestamps: bool = True
+    #: The rate `timed` gave the frames (None: the source's own timestamps).
+    assumed_fps: float | None = None
+
+    def timed(self, fps: float | None) -> RawSequence:
+        """This sequence with times for a source without timestamps: frame k at k / fps
+        seconds (`DEFAULT_FPS` when None); unchanged when the source has its own."""
+        if self.has_timestamps:
+            return self
+        times = frame_times(len(self.frames), fps)
+        frames = tuple(dataclasses.replace(f, timestamp=t) for f, t in zip(self.frames, times))
+        return dataclasses.replace(self, frames=frames, has_timestamps=True,
+                                   assumed_fps=DEFAULT_FPS if fps is None else fps)
 
     def __len__(self) -> int:
         return len(self.frames)

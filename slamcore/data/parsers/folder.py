@@ -68,4 +68,4 @@ def parse_folder(root: Path, opts: ParserOptions) -> RawSequence:
     frames = tuple(RawFrame(c, d, t, p) for c, d, t, p in zip(colors, depths, stamps, poses))
     return RawSequence(name=root.resolve().name, source_format="folder", root=root,
                        intrinsics=intr, depth_scale=opts.depth_scale or DEPTH_SCALE,
-                       frames=frames)
+                       frames=frames, has_timestamps=opts.trajectory is not None)

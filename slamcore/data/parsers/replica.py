@@ -93,4 +93,4 @@ def parse_replica(root: Path, opts: ParserOptions) -> RawSequence:
     return RawSequence(name=root.resolve().name, source_format="replica", root=root,
                        intrinsics=apply_camera_flags(intr, opts),
                        depth_scale=opts.depth_scale or scale, frames=frames,
-                       gt_mesh=find_mesh(root))
+                       gt_mesh=find_mesh(root), has_timestamps=False)

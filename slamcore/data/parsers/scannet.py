@@ -65,4 +65,4 @@ def parse_scannet(root: Path, opts: ParserOptions) -> RawSequence:
     return RawSequence(name=root.resolve().name, source_format="scannet", root=root,
                        intrinsics=apply_camera_flags(intr, opts),
                        depth_scale=opts.depth_scale or DEPTH_SCALE, frames=tuple(frames),
-                       color_to_depth_size=True)
+                       color_to_depth_size=True, has_timestamps=False)

@@ -69,4 +69,4 @@ def parse_sevenscenes(root: Path, opts: ParserOptions) -> RawSequence:
     return RawSequence(name=root.resolve().name, source_format="sevenscenes", root=root,
                        intrinsics=apply_camera_flags(intr, opts),
                        depth_scale=opts.depth_scale or DEPTH_SCALE, frames=frames,
-                       depth_invalid_units=DEPTH_MAX_UNITS)
+                       depth_invalid_units=DEPTH_MAX_UNITS, has_timestamps=False)

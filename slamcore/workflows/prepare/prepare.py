@@ -67,6 +67,7 @@ class PrepareResult:
     kind: str
     source_root: Path | None
     skipped: tuple[int, ...] = ()  # render: source frames with no valid depth, not written
+    assumed_fps: float | None = None  # the frame rate given to a source without timestamps
 
 
 def default_output(source: Path | str, scene: str | None = None) -> Path:
@@ -263,7 +264,7 @@ def prepare(source: Path | str, out: Path | None = None, kind: str | None = None
         found, root = locate(Path(source), kind)
         out = Path(out) if out else default_output(source)
         _check_output(out)
-        src = dataset_source(PARSERS[found][1](root, parser_options(options)))
+        src = dataset_source(PARSERS[found][1](root, parser_options(options)), options.fps)
     if not options.keep_poses:
         src = without_poses(src)
     indices = pre_opts.frames.indices(len(src.has_pose))
@@ -274,4 +275,5 @@ def prepare(source: Path | str, out: Path | None = None, kind: str | None = None
     pre = Preprocessor(pre_opts, src.intrinsics)
     meta = _convert(src, pre, kept, out, progress)
     return PrepareResult(sequence_dir=out, written=_written(out), meta=meta, kind=found,
-                         source_root=root, skipped=tuple(sorted(set(indices) - set(kept))))
+                         source_root=root, skipped=tuple(sorted(set(indices) - set(kept))),
+                         assumed_fps=src.assumed_fps)

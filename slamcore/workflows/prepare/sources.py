@@ -18,11 +18,12 @@ from slamcore.data.meshrender import (
     REPLICA_CAMERA,
     REPLICA_DEPTH_SCALE,
     MeshSequence,
+    has_times,
     read_trajectory,
     vertex_colors_or_grey,
 )
 from slamcore.data.parsers import ParserOptions, RawSequence
-from slamcore.data.parsers.common import apply_camera_flags
+from slamcore.data.parsers.common import DEFAULT_FPS, apply_camera_flags
 from slamcore.data.preprocess import parse_size
 from slamcore.data.rosbag.sequence import BagSequence
 from slamcore.errors import ConfigError, DataError
@@ -71,6 +72,9 @@ class PrepareOptions:
     #: False: leave the source's ground-truth poses (and mesh) out, as a user's own recording
     #: has none: no groundtruth.tum, bounds from the first frame, the run starts at identity.
     keep_poses: bool = True
+    #: The frame rate of a source without timestamps (7-Scenes, Replica, ScanNet, a plain
+    #: folder, a rendered 4x4 trajectory); None: DEFAULT_FPS (30 Hz).
+    fps: float | None = None
     rgb_topic: str | None = None
     depth_topic: str | None = None
     info_topic: str | None = None
@@ -95,6 +99,7 @@ class Source:
     bounds_origin: str = "generator"
     rendered: MeshSequence | None = None
     resize: tuple[int, int] | None = None  # size rendered at, when --resize renders directly
+    assumed_fps: float | None = None  # the rate given to a source without timestamps
 
 
 def synthetic_scenes() -> list[str]:
@@ -121,13 +126,16 @@ def _load_mesh(path: Path) -> TriangleMesh:
     return mesh
 
 
-def dataset_source(raw: RawSequence) -> Source:
+def dataset_source(raw: RawSequence, fps: float | None = None) -> Source:
+    """A parsed dataset as a frame source; a source without timestamps gets frame k at
+    k / fps seconds."""
+    raw = raw.timed(fps)
     return Source(name=raw.name, source_format=raw.source_format, root=str(raw.root.resolve()),
                    intrinsics=raw.intrinsics, load=raw.load,
                    has_pose=[f.pose is not None for f in raw.frames],
                    depth_scale=raw.depth_scale, mesh=_read_mesh(raw.gt_mesh),
                    undistorted=raw.distortion is not None,
-                   color_resized=raw.color_to_depth_size)
+                   color_resized=raw.color_to_depth_size, assumed_fps=raw.assumed_fps)
 
 
 def bag_source(bag: BagSequence) -> Source:
@@ -179,7 +187,8 @@ def render_source(mesh_path: Path, opts: PrepareOptions) -> Source:
     if opts.trajectory is None:
         raise ConfigError(f"rendering {mesh_path} needs --trajectory FILE (the camera path)")
     mesh = _load_mesh(Path(mesh_path))
-    traj = read_trajectory(opts.trajectory)
+    traj = read_trajectory(opts.trajectory, opts.fps)
+    assumed = None if has_times(opts.trajectory) else (opts.fps or DEFAULT_FPS)
     intr = _render_intrinsics(opts)
     scale = opts.depth_scale or REPLICA_DEPTH_SCALE
     rendered = MeshSequence(vertex_colors_or_grey(mesh, mesh_path), traj, intr,
@@ -191,7 +200,8 @@ def render_source(mesh_path: Path, opts: PrepareOptions) -> Source:
                    root=str(Path(mesh_path).resolve()), intrinsics=intr, load=rendered.frame,
                    has_pose=[True] * len(traj), depth_scale=scale, mesh=mesh,
                    bounds=np.stack([lo, hi]), bounds_origin="mesh", rendered=rendered,
-                   resize=parse_size(opts.resize) if opts.resize else None)
+                   resize=parse_size(opts.resize) if opts.resize else None,
+                   assumed_fps=assumed)
 
 
 
