@@ -209,6 +209,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--repeat", type=int, default=1, help="run each command this many times "
                    "(the same command, the preset's threads): the run-to-run spread")
     p.add_argument("--no-peers", action="store_true")
+    p.add_argument("--peers", default="7scenes,rpy,xyz",
+                   help="the sequences the Open3D peers run on (frame-to-model Open3D takes "
+                   "very long on office0's 2000 frames here)")
     p.add_argument("--out", type=Path, default=None)
     return p.parse_args(argv)
 
@@ -230,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
                 out = args.work / "runs" / label / f"{src.name}-{prep}"
                 rows.append(slam_row(src.name, prep, seq, gt, out, args.sets))
                 print(table(rows[-1:]).splitlines()[-1], flush=True)
-        if not args.no_peers:
+        if not args.no_peers and src.name in args.peers.split(","):
             rows += peer_rows(src.name, with_seq, gt)
     text = (f"`{command}` (label `{args.label}`; `--set` {' '.join(args.sets) or 'none'})\n\n"
             f"Machine: {platform.node()}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}; "

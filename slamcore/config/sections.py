@@ -120,6 +120,9 @@ class FieldConfig:
     #: keyframes for `grow_iterations` iterations. False: points outside are clamped to the
     #: bounds, and the run says at which frame the view first left them.
     grow: bool = False
+    #: Metres added on every side of the sequence's bounds for the field's box at the start
+    #: (a box tight around the surface clamps the samples beyond it onto its faces).
+    margin: float = setting(0.0, ge=0)
     #: Share of a keyframe's depth points outside the bounds that makes them grow.
     grow_trigger: float = setting(0.02, gt=0, le=1)
     #: Metres added around the points' box when the bounds grow.

@@ -66,6 +66,14 @@ def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
     return match_timestamps(seq.timestamps, read_tum(path), path)
 
 
+def field_box(seq: Sequence, cfg: SlamConfig) -> torch.Tensor:
+    """The field's starting bounds: the sequence's, grown by `field.margin` metres on every
+    side. Shape: (2, 3) float32."""
+    lo, hi = np.asarray(seq.bounds, dtype=np.float64)
+    m = cfg.field.margin
+    return torch.as_tensor(np.stack([lo - m, hi + m]), dtype=torch.float32)
+
+
 def check_cameras_in_bounds(seq: Sequence, poses: np.ndarray | None) -> None:
     """The field only covers the scene bounds: the start camera must lie inside them (an
     error), and later ground-truth cameras outside are reported (a warning)."""
@@ -214,7 +222,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
     seq = open_inputs(job.sequence, job.cfg)  # every key and the first frame, before any write
     device = resolve_device(job.cfg.system.device)
     torch.manual_seed(job.cfg.system.seed)
-    bounds = torch.as_tensor(seq.bounds, dtype=torch.float32, device=device)
+    bounds = field_box(seq, job.cfg).to(device)
     field = SceneField(job.cfg.field, bounds, make_generator(job.cfg.system.seed)).to(device)
     progress(ProgressEvent(stage=KERNEL_STAGE, done=0, total=1, message="loading the kernels "
                            "(a machine's first run compiles them: ~30-60 s)"))
