@@ -141,3 +141,21 @@ def test_compare_writes_table_json_and_charts(tmp_path: Path) -> None:
     assert all(p.exists() for p in result.written)
     with pytest.raises(EvaluationError, match="no runs"):
         compare([], [], tmp_path)
+
+
+def test_the_two_protocols_depth_l1_never_share_one_label() -> None:
+    # the own protocol's views are drawn anywhere in the ground truth's box (a partial
+    # sequence reads large there), Co-SLAM's only where no unseen ground truth is in view
+    from slamcore.eval.coslam_depth import CoslamDepthResult
+    from slamcore.eval.depth import DepthResult
+    from slamcore.eval.protocol import ProtocolRecord
+
+    def table(protocol: str, depth: DepthResult | CoslamDepthResult) -> str:
+        record = ProtocolRecord(protocol, "observed", "occlusion", 1, 1, 0, "none")
+        return detail_table(Metrics(depth=depth, protocol=record))
+
+    own = table("own", DepthResult(0.2, 0.2, 10, 12, 0.0, 500, 300.0, 0))
+    coslam = table("coslam", CoslamDepthResult(0.004, 0.004, 10, 10, 12, 0.0, "replica"))
+    assert "Depth L1, random views in the GT box [cm] | 20.000" in own
+    assert "Depth L1, Co-SLAM's views of observed GT [cm] | 0.400" in coslam
+    assert "| Depth L1 [cm] |" not in own + coslam
