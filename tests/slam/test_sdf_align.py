@@ -150,16 +150,21 @@ def test_sdf_method_tracks_against_a_fitted_field(tiny_sequence: Path) -> None:
     assert after[0] < 0.5 * before[0], (before, after)
 
 
-def test_frame_without_depth_in_band_is_lost() -> None:
-    # a 1 m flat depth image in front of spheres 1.8-2.5 m away: no point within the band
+def _wall_tracker() -> tuple[Tracker, FrameTensors]:
+    """An SDF tracker over the spheres, and frame 3: a flat depth image 1 m away (in front
+    of spheres 1.8-2.5 m away: no point within the band)."""
     cfg = preset("tiny")
     tracking = dataclasses.replace(cfg.tracking, method="sdf", sdf_points=256,
                                    sdf_min_points=50)
     intr = Intrinsics(width=40, height=30, fx=30.0, fy=30.0, cx=20.0, cy=15.0)
     frame = FrameTensors(3, 0.0, torch.zeros(30, 40, 3, dtype=torch.float64),
                          torch.ones(30, 40, dtype=torch.float64))
-    tracker = Tracker(tracking, Spheres(), Objective(cfg.render, cfg.losses, 0.05), intr,
-                      make_generator(0))
+    return Tracker(tracking, Spheres(), Objective(cfg.render, cfg.losses, 0.05), intr,
+                   make_generator(0)), frame
+
+
+def test_frame_without_depth_in_band_is_lost() -> None:
+    tracker, frame = _wall_tracker()
     guess = torch.eye(4, dtype=torch.float64)
     result = tracker.track(frame, guess)
     assert result.lost and "frame 3" in result.reason and "band" in result.reason
@@ -176,14 +181,7 @@ def test_a_view_of_unmapped_space_keeps_the_guess_without_being_lost() -> None:
     # once the set holds them the stage runs and finds them out of the band (lost).
     from slamcore.slam.observed import ObservedSpace
 
-    cfg = preset("tiny")
-    tracking = dataclasses.replace(cfg.tracking, method="sdf", sdf_points=256,
-                                   sdf_min_points=50)
-    intr = Intrinsics(width=40, height=30, fx=30.0, fy=30.0, cx=20.0, cy=15.0)
-    frame = FrameTensors(3, 0.0, torch.zeros(30, 40, 3, dtype=torch.float64),
-                         torch.ones(30, 40, dtype=torch.float64))
-    tracker = Tracker(tracking, Spheres(), Objective(cfg.render, cfg.losses, 0.05), intr,
-                      make_generator(0))
+    tracker, frame = _wall_tracker()
     tracker.observed = ObservedSpace(0.1)
     tracker.observed.add(sphere_points(200))  # seen: the spheres, not the wall at 1 m
     guess = torch.eye(4, dtype=torch.float64)
