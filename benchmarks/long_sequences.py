@@ -21,7 +21,7 @@ RMSE after one rigid alignment of the whole path, then the RMSE of the first and
 third of the frames under that alignment (the growth). fps end to end: frames over the wall
 time of the whole command (start-up, first frame, refinement and writes included); "after
 last frame" the final refinement's seconds (timing.json `refine_s`); peak
-memory: the process' maximum resident set size. Peers (in this process, on the with-poses
+memory: the process' resident high-water mark (VmHWM). Peers (in this process, on the with-poses
 preparation): Open3D's frame-to-frame hybrid RGB-D odometry (20/10/5 iterations), the peer
 the issue names, and Open3D's frame-to-model dense SLAM (point-to-plane, 2 cm TSDF).
 
@@ -119,20 +119,34 @@ def thirds(gt: Trajectory, est: Trajectory) -> tuple[float, float, float]:
 
 
 def run_slam(seq: Path, out: Path, sets: list[str]) -> tuple[float, float]:
-    """`slam run SEQ --realtime --offline` in a fresh process: (wall s, peak RSS MB)."""
+    """`slam run SEQ --realtime --offline` in a fresh process: (wall s, peak RSS MB). The
+    peak is the child's own high-water mark (VmHWM, read while it runs): a forked child's
+    rusage would count the pages of this process, which may hold a peer's TSDF."""
     cmd = [sys.executable, "-c", "from cli.app import main; main()", "run", str(seq), "-o",
            str(out), "--realtime", "--offline", "--force"]
     for item in sets:
         cmd += ["--set", item]
     out.parent.mkdir(parents=True, exist_ok=True)
+    peak = 0.0
     with open(out.with_suffix(".log"), "w") as log:
         start = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        _, status, usage = os.wait4(proc.pid, 0)
+        while proc.poll() is None:
+            peak = max(peak, _high_water_mb(proc.pid))
+            time.sleep(0.5)
         wall = time.perf_counter() - start
-    if status != 0:
+    if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed (see {out.with_suffix('.log')})")
-    return wall, usage.ru_maxrss / 1024
+    return wall, peak
+
+
+def _high_water_mb(pid: int) -> float:
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return 0.0
+    line = next((ln for ln in text.splitlines() if ln.startswith("VmHWM:")), "VmHWM: 0 kB")
+    return float(line.split()[1]) / 1024
 
 
 def slam_row(name: str, prep: str, seq: Path, gt: Trajectory, out: Path, sets: list[str]
@@ -152,16 +166,19 @@ def slam_row(name: str, prep: str, seq: Path, gt: Trajectory, out: Path, sets: l
     return row
 
 
-def peer_rows(name: str, seq: Path, gt: Trajectory) -> list[Row]:
+def peer_rows(name: str, seq: Path, gt: Trajectory, dense: bool) -> list[Row]:
+    """Open3D's frame-to-frame hybrid odometry, and with `dense` its frame-to-model SLAM."""
     from benchmarks.classical import ClassicalOptions, run_classical, run_dense_slam
 
     sequence = Sequence(seq)
     rows = []
-    for label, result in (
-            ("Open3D frame-to-frame (hybrid)", run_classical(sequence, ClassicalOptions(
-                method="hybrid", iterations=20, tsdf=False))),
-            ("Open3D frame-to-model (TSDF)", run_dense_slam(sequence, ClassicalOptions(
-                iterations=6)))):
+    runs = [("Open3D frame-to-frame (hybrid)", lambda: run_classical(sequence, ClassicalOptions(
+        method="hybrid", iterations=20, tsdf=False)))]
+    if dense:
+        runs.append(("Open3D frame-to-model (TSDF)",
+                     lambda: run_dense_slam(sequence, ClassicalOptions(iterations=6))))
+    for label, run in runs:
+        result = run()
         total, first, last = thirds(gt, result.trajectory)
         rows.append(Row(name, "with", label, result.frames, total, first, last, result.fps,
                         result.fps, 0.0, float("nan")))
@@ -210,8 +227,10 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
                    "(the same command, the preset's threads): the run-to-run spread")
     p.add_argument("--no-peers", action="store_true")
     p.add_argument("--peers", default="7scenes,rpy,xyz",
-                   help="the sequences the Open3D peers run on (frame-to-model Open3D takes "
-                   "very long on office0's 2000 frames here)")
+                   help="the sequences Open3D's frame-to-frame odometry runs on")
+    p.add_argument("--dense-peers", default="7scenes,xyz",
+                   help="the sequences Open3D's frame-to-model SLAM runs on (libOpen3D 0.20 "
+                   "segfaulted on fr1/rpy here, and took hours on office0's 2000 frames)")
     p.add_argument("--out", type=Path, default=None)
     return p.parse_args(argv)
 
@@ -234,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(slam_row(src.name, prep, seq, gt, out, args.sets))
                 print(table(rows[-1:]).splitlines()[-1], flush=True)
         if not args.no_peers and src.name in args.peers.split(","):
-            rows += peer_rows(src.name, with_seq, gt)
+            rows += peer_rows(src.name, with_seq, gt, src.name in args.dense_peers.split(","))
     text = (f"`{command}` (label `{args.label}`; `--set` {' '.join(args.sets) or 'none'})\n\n"
             f"Machine: {platform.node()}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}; "
             f"{time.strftime('%Y-%m-%d %H:%M')}; commit {_commit()}.\n\n" + table(rows)
