@@ -13,6 +13,7 @@ prepare --resize` takes them.
 
 from __future__ import annotations
 
+import subprocess
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -29,6 +30,15 @@ SHARED = ROOT.parent / "shared"
 DATA = SHARED / "data"
 #: Where benchmarks write by default: sequences prepared on the fly, runs, tables.
 BENCH_OUT = ROOT / "bench-out"
+
+
+def commit() -> str:
+    """The checkout's commit (short hash), or "unknown" outside git."""
+    try:
+        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 def shared_data(name: str) -> Path:

@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import BENCH_OUT, DATA, ROOT
+from benchmarks.common import BENCH_OUT, DATA, commit
 from slamcore.data.sequence import Sequence
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory, read_tum
@@ -256,21 +256,13 @@ def main(argv: list[str] | None = None) -> int:
             rows += peer_rows(src.name, with_seq, gt, src.name in args.dense_peers.split(","))
     text = (f"`{command}` (label `{args.label}`; `--set` {' '.join(args.sets) or 'none'})\n\n"
             f"Machine: {platform.node()}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}; "
-            f"{time.strftime('%Y-%m-%d %H:%M')}; commit {_commit()}.\n\n" + table(rows)
+            f"{time.strftime('%Y-%m-%d %H:%M')}; commit {commit()}.\n\n" + table(rows)
             + (spread(rows) if args.repeat > 1 else ""))
     out = args.out or args.work / f"long_sequences-{args.label}.md"
     atomic_write_text(out, text)
     print(text)
     print(f"wrote {out}", file=sys.stderr)
     return 0
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -16,6 +16,12 @@ Stages (each resumes; `--stage all`, the default, runs them in order):
 - `eval`: `slam eval --protocol coslam` of each meshed run at Co-SLAM's 200,000 samples
   (metrics.json) and again, mesh metrics only, at --dense-samples (metrics-dense.json).
 - `tables`: WORK/table_7_1.md, and stdout: the thesis' column beside ours.
+With `--stage all` each run is evaluated as soon as it is meshed.
+
+`--record DIR` keeps the study across sessions: each evaluated run's figures are written to
+DIR/VARIANT-sSEED.json (with the commit that ran it); a run with a record is not run again,
+and the table reads the records, so a study whose work folder is gone goes on where it
+stopped once the records are committed (docs/results/thesis-study/).
 
 The study pins its code: run it from a checkout at a fixed commit (`git worktree add`), so
 that later commits do not change it half-way; `--stage eval` and `--stage tables` may run
@@ -39,7 +45,7 @@ import numpy as np
 if not __package__:  # `python benchmarks/thesis_tables.py`, the pinned studies' command line
     sys.path[0] = str(Path(__file__).resolve().parents[1])
 
-from benchmarks.common import BENCH_OUT, DATA, SHARED
+from benchmarks.common import BENCH_OUT, DATA, SHARED, commit
 from slamcore.config import DecoderChoice, build_config
 from slamcore.errors import SlamError
 from slamcore.utils.atomic import atomic_write_text
@@ -74,6 +80,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--dense-samples", type=int, default=1_600_000,
                    help="the second evaluation's sample count (floor under 0.4 cm on office0)")
     p.add_argument("--thesis-numbers", type=Path, default=THESIS_NUMBERS)
+    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+                   help="write each evaluated run's figures to DIR/RUN.json; runs recorded "
+                   "there are skipped and the table reads them")
     p.add_argument("--measure", type=int, default=0, metavar="N",
                    help="time N frames of one relu run and print the study's cost")
     return p.parse_args(argv)
@@ -101,18 +110,42 @@ class Run:
     variant: str
     seed: int
     path: Path
+    record: Path | None = None
+
+    def metrics(self, file: str) -> dict[str, object]:
+        """metrics.json or metrics-dense.json of the run: its record's copy, else the file."""
+        if self.record is not None and self.record.is_file():
+            return dict(json.loads(self.record.read_text()).get(file, {}))
+        path = self.path / file
+        return dict(json.loads(path.read_text())) if path.is_file() else {}
 
 
 def plan(args: argparse.Namespace) -> list[Run]:
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    return [Run(v, s, args.work / "runs" / f"{v}-s{s}") for s in range(args.seeds)
-            for v in variants]
+    return [Run(v, s, args.work / "runs" / f"{v}-s{s}",
+                None if args.record is None else args.record / f"{v}-s{s}.json")
+            for s in range(args.seeds) for v in variants]
 
 
-def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> None:
+def record(run: Run, seconds: float | None) -> None:
+    """The run's figures into its record (metrics of both evaluations, commit, run time)."""
+    if run.record is None or not (run.path / "metrics.json").is_file():
+        return
+    body = {"variant": run.variant, "seed": run.seed, "commit": commit(),
+            "run_seconds": seconds, "metrics.json": run.metrics("metrics.json"),
+            "metrics-dense.json": run.metrics("metrics-dense.json")}
+    run.record.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run.record, json.dumps(body, indent=1, sort_keys=True) + "\n")
+    _say(f"{run.path.name}: recorded in {run.record}")
+
+
+def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> float | None:
+    """Run and mesh `run` unless done; the run's seconds (None when it was done already)."""
     from slamcore.workflows.mesh import mesh_run
     from slamcore.workflows.run.slam import SlamJob, run_job
 
+    if run.record is not None and run.record.is_file():
+        return None
     if not (run.path / "mesh.ply").is_file():
         cfg = build_config("replica", decoder=DecoderChoice(run.variant), overrides=[
             f"system.seed={run.seed}", f"system.threads={args.threads}",
@@ -121,15 +154,19 @@ def run_one(run: Run, sequence: Path, args: argparse.Namespace) -> None:
         summary = run_job(SlamJob(sequence, run.path, cfg, "slam"))
         if not summary.finished:
             raise SlamError(f"{run.path}: the run stopped before its end")
-        _say(f"{run.path.name}: ran in {time.perf_counter() - start:.0f} s")
+        seconds = time.perf_counter() - start
+        _say(f"{run.path.name}: ran in {seconds:.0f} s")
         mesh_run(run.path, extract="coslam")
         _say(f"{run.path.name}: meshed (Co-SLAM extraction)")
+        return seconds
+    return None
 
 
 def evaluate(run: Run, args: argparse.Namespace) -> None:
     from slamcore.workflows.evaluate.evaluate import eval_config, evaluate_run
 
-    if not (run.path / "mesh.ply").is_file():
+    if not (run.path / "mesh.ply").is_file() or (run.record is not None
+                                                  and run.record.is_file()):
         return
     if not (run.path / "metrics.json").is_file():
         evaluate_run(run.path, eval_config(["eval.protocol=coslam"]))
@@ -155,10 +192,8 @@ def thesis_table(path: Path) -> dict[str, dict[str, str]]:
     return table
 
 
-def _metric(path: Path, key: str) -> float | None:
-    if not path.is_file():
-        return None
-    value = json.loads(path.read_text()).get(key)
+def _metric(run: Run, file: str, key: str) -> float | None:
+    value = run.metrics(file).get(key)
     return float(value) if isinstance(value, (int, float)) else None
 
 
@@ -195,7 +230,7 @@ def table_markdown(args: argparse.Namespace, runs: list[Run], command: str) -> s
     for rows, file in ((ROWS, "metrics.json"), (DENSE_ROWS, "metrics-dense.json")):
         for label, key, scale, _lower in rows:
             cols = {v: [m * scale for r in runs if r.variant == v
-                        if (m := _metric(r.path / file, key)) is not None]
+                        if (m := _metric(r, file, key)) is not None]
                     for v in COLUMNS.values()}
             base, ours = cols["relu"], cols["thesis"]
             p, mdd = welch(ours, base)
@@ -205,10 +240,10 @@ def table_markdown(args: argparse.Namespace, runs: list[Run], command: str) -> s
                          f"{ref.get('Our Method', '–')} | {_cell(ours, args.seeds)} | {diff} | "
                          f"{'–' if p is None else f'{p:.3f}'} | "
                          f"{'–' if mdd is None else f'{mdd:.4f}'} |")
-    floor = [m * 100 for r in runs if (m := _metric(r.path / "metrics.json",
-                                                     "accuracy_floor_m")) is not None]
-    dense_floor = [m * 100 for r in runs if (m := _metric(r.path / "metrics-dense.json",
-                                                           "accuracy_floor_m")) is not None]
+    floor = [m * 100 for r in runs
+             if (m := _metric(r, "metrics.json", "accuracy_floor_m")) is not None]
+    dense_floor = [m * 100 for r in runs
+                   if (m := _metric(r, "metrics-dense.json", "accuracy_floor_m")) is not None]
     notes = (f"\nSampling floor of accuracy (the culled ground truth against itself): "
              f"{_cell(floor[:1], 1)} cm at 200,000 samples, {_cell(dense_floor[:1], 1)} cm at "
              f"{args.dense_samples:,} samples.\n")
@@ -253,12 +288,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.measure:
             return measure(args, sequence)
         runs = plan(args)
-        if args.stage in ("all", "runs"):
+        if args.stage == "all":  # each run evaluated and recorded as soon as it is meshed
+            for run in runs:
+                seconds = run_one(run, sequence, args)
+                evaluate(run, args)
+                record(run, seconds)
+        elif args.stage == "runs":
             for run in runs:
                 run_one(run, sequence, args)
-        if args.stage in ("all", "eval"):
+        elif args.stage == "eval":
             for run in runs:
                 evaluate(run, args)
+                record(run, None)
         if args.stage in ("all", "eval", "tables"):
             text = table_markdown(args, runs, command)
             print(text)

@@ -70,3 +70,20 @@ def test_the_table_sets_the_seeds_beside_the_thesis(tmp_path: Path) -> None:
     assert "1.1000 cm at 200,000 samples" in text
     depth = next(line for line in text.splitlines() if line.startswith("| Depth L1"))
     assert "not run" in depth  # no Depth L1 in these metrics: said, never averaged away
+
+
+def test_a_recorded_run_is_skipped_and_its_record_feeds_the_table(tmp_path: Path) -> None:
+    args = _args(tmp_path / "work", "--seeds", "1", "--variants", "relu",
+                 "--record", str(tmp_path / "records"))
+    run = tt.plan(args)[0]
+    assert run.record == tmp_path / "records" / "relu-s0.json"
+    run.path.mkdir(parents=True)
+    (run.path / "metrics.json").write_text(json.dumps({"accuracy_m": 0.015}))
+    tt.record(run, 12.0)
+    for file in run.path.iterdir():  # the work folder is gone, as in a new session
+        file.unlink()
+    body = json.loads(run.record.read_text())
+    assert body["run_seconds"] == 12.0 and body["variant"] == "relu" and body["commit"]
+    assert tt._metric(run, "metrics.json", "accuracy_m") == 0.015
+    assert tt.run_one(run, tmp_path / "no-sequence", args) is None  # recorded: not run again
+    assert not (run.path / "mesh.ply").exists()
