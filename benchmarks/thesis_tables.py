@@ -284,10 +284,11 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/thesis_tables.py " + " ".join(
         argv if argv is not None else sys.argv[1:])
     try:
-        sequence = prepare(args)
+        runs = plan(args)
+        needs_sequence = args.measure or args.stage in ("all", "prepare", "runs")
+        sequence = prepare(args) if needs_sequence else Path()
         if args.measure:
             return measure(args, sequence)
-        runs = plan(args)
         if args.stage == "all":  # each run evaluated and recorded as soon as it is meshed
             for run in runs:
                 seconds = run_one(run, sequence, args)
