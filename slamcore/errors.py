@@ -30,3 +30,9 @@ class EvaluationError(SlamError):
 
 class GroundError(SlamError):
     """No ground plane can be found in a reconstruction (no floor seen): no navigation map."""
+
+
+class CameraError(SlamError):
+    """A camera that cannot be opened or streamed (none connected, an unknown serial, a
+    stream it does not offer, too little USB bandwidth, pyrealsense2 missing), or a camera
+    recording that cannot be played."""

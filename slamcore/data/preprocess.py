@@ -225,6 +225,17 @@ def _strided(intr: Intrinsics, stride: int, shape: tuple[int, ...]) -> Intrinsic
                       fy=intr.fy / stride, cx=intr.cx / stride, cy=intr.cy / stride)
 
 
+#: Metres around the first frame's points of a source without poses (its camera moves on).
+NO_GT_PADDING = 1.0
+
+
+def first_frame_bounds(frame: Frame, intr: Intrinsics, padding: float = 0.0) -> NDArray[np.float64]:
+    """The scene box of a source without poses: the first frame's points at the identity
+    pose, padded by `padding` metres but at least `NO_GT_PADDING`. Shape: -> (2, 3)."""
+    first = dataclasses.replace(frame, gt_pose=None)
+    return estimate_bounds([first], intr, max(padding, NO_GT_PADDING))
+
+
 def estimate_bounds(frames: Seq[Frame], intr: Intrinsics, padding: float,
                     stride: int = 4, trim: float = 0.001) -> NDArray[np.float64]:
     """Scene box from the back-projected depth of `frames` at their `gt_pose` (identity when

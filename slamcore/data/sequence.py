@@ -282,9 +282,18 @@ class Sequence:
             if shape != native:
                 raise DataError(f"{path} is {shape[1]}x{shape[0]} but {self.path / META_FILE} "
                                 f"says {native[1]}x{native[0]}")
-        rgb, depth = resize_rgbd(rgb, depth, self.intrinsics.width, self.intrinsics.height)
         pose = None
         if self._gt is not None and np.isfinite(self._gt[i]).all():
             pose = self._gt[i].copy()
-        return Frame(index=i, timestamp=float(self._stamps[i]),
-                     rgb=(rgb.astype(np.float32) / np.float32(255.0)), depth=depth, gt_pose=pose)
+        return frame_from_images(i, float(self._stamps[i]), rgb, depth, self.intrinsics, pose)
+
+
+def frame_from_images(index: int, timestamp: float, rgb: NDArray[np.uint8],
+                      depth: NDArray[np.float32], size: Intrinsics,
+                      pose: NDArray[np.float64] | None = None) -> Frame:
+    """A frame from 8-bit colour and metric depth, resized to `size`'s resolution as a
+    prepared sequence's frames are read (so a camera's frame and the same frame read back
+    from disk are the same arrays). Shape: rgb (H, W, 3) uint8, depth (H, W) metres."""
+    rgb, depth = resize_rgbd(rgb, depth, size.width, size.height)
+    return Frame(index=index, timestamp=timestamp,
+                 rgb=(rgb.astype(np.float32) / np.float32(255.0)), depth=depth, gt_pose=pose)

@@ -110,10 +110,16 @@ def read_depth(path: Path, depth_scale: float,
     if not depth_scale > 0:
         raise FormatError(f"depth scale for {path} must be positive, got {depth_scale}")
     units = read_depth_units(path)
-    depth = (units.astype(np.float32) / np.float32(depth_scale)).astype(np.float32)
+    depth = units_to_metres(units, depth_scale)
     if invalid_units is not None:
         depth[units == invalid_units] = 0.0
     return depth
+
+
+def units_to_metres(units: NDArray[np.uint16], depth_scale: float) -> NDArray[np.float32]:
+    """16-bit depth units as metres (`depth_scale` units per metre; unit 0 reads 0, invalid).
+    Shape: (H, W) -> (H, W) float32."""
+    return (units.astype(np.float32) / np.float32(depth_scale)).astype(np.float32)
 
 
 def depth_to_units(depth: NDArray, depth_scale: float) -> NDArray[np.uint16]:

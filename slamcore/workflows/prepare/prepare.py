@@ -20,10 +20,12 @@ from slamcore.data.frame import Frame
 from slamcore.data.meta import SequenceMeta, bounds_tuple, read_meta
 from slamcore.data.parsers import PARSERS
 from slamcore.data.preprocess import (
+    NO_GT_PADDING,
     FrameRange,
     PreprocessOptions,
     Preprocessor,
     estimate_bounds,
+    first_frame_bounds,
     parse_bounds,
     parse_crop,
     parse_frame_range,
@@ -51,7 +53,6 @@ from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_prog
 log = logging.getLogger(__name__)
 
 KINDS = (*PARSERS, "synthetic", "render", "rosbag")
-NO_GT_PADDING = 1.0
 
 __all__ = ["KINDS", "PrepareOptions", "PrepareResult", "TopicInfo", "bag_topics", "default_output", "parse_bounds",
            "parse_crop", "parse_frame_range", "parse_size", "prepare", "synthetic_scenes"]
@@ -189,9 +190,8 @@ def _sample(src: Source, pre: Preprocessor, indices: list[int],
         log.warning("%s has no ground-truth poses: bounds come from the first frame at the "
                     "identity pose, padded by %.1f m; pass --bounds to set them", src.root,
                     NO_GT_PADDING)
-        first = [dataclasses.replace(frames[0], gt_pose=None)]
-        pad = max(opts.bounds_padding, NO_GT_PADDING)
-        return _Sample(keep, estimate_bounds(first, pre.intrinsics, pad), "first-frame", fitted)
+        bounds = first_frame_bounds(frames[0], pre.intrinsics, opts.bounds_padding)
+        return _Sample(keep, bounds, "first-frame", fitted)
     bounds = estimate_bounds(frames, pre.intrinsics, opts.bounds_padding)
     return _Sample(keep, bounds, "estimated", fitted)
 
