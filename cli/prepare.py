@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # the workflow imports torch: only inside the command (fast -
 #: `slamcore.workflows.prepare.prepare.KINDS`, spelled out so that `--help` need not import the
 #: parsers (tests/cli/test_help.py checks the two agree).
 KIND_NAMES = ("tum", "replica", "scannet", "sevenscenes", "folder", "synthetic", "render",
-              "rosbag")
+              "rosbag", "realsense")
 Kind = enum.Enum("Kind", {k: k for k in KIND_NAMES}, type=str)  # type: ignore[misc]
 
 
@@ -102,7 +102,7 @@ def _summary(result: PrepareResult) -> None:
 
 HELP = """Convert a raw RGB-D dataset into a prepared sequence folder.
 
-SOURCE is a TUM, Replica (NICE-SLAM layout), ScanNet (SensReader export), 7-Scenes or plain colour + depth folder, its kind detected from the layout; or `synthetic`, the generated ground-vehicle world (then --frames N is a frame count and --resize WxH the rendered size); or a mesh file MESH.ply with vertex colours (kind `render`), ray-cast along --trajectory (Replica traj.txt, TUM, or 7-Scenes 4x4 pose files) with Replica's camera unless --size/--fx/--fy/--cx/--cy/--depth-scale say otherwise. Or a ROS recording: a ROS 1 `.bag`, a ROS 2 bag folder, `.db3` or `.mcap` (topics detected when unambiguous, else --rgb-topic/--depth-topic/--info-topic/--pose-topic; --list shows them).
+SOURCE is a TUM, Replica (NICE-SLAM layout), ScanNet (SensReader export), 7-Scenes or plain colour + depth folder, its kind detected from the layout; or `synthetic`, the generated ground-vehicle world (then --frames N is a frame count and --resize WxH the rendered size); or a mesh file MESH.ply with vertex colours (kind `render`), ray-cast along --trajectory (Replica traj.txt, TUM, or 7-Scenes 4x4 pose files) with Replica's camera unless --size/--fx/--fy/--cx/--cy/--depth-scale say otherwise. Or a ROS recording: a ROS 1 `.bag`, a ROS 2 bag folder, `.db3` or `.mcap` (topics detected when unambiguous, else --rgb-topic/--depth-topic/--info-topic/--pose-topic; --list shows them). A RealSense recording (`.db3`, or `.bag` where the installed librealsense plays it; kind `realsense`, told by librealsense's topics) is played through librealsense (the `camera` extra): every frame, depth aligned to colour, the recorded intrinsics and depth units.
 """
 
 

@@ -52,6 +52,9 @@ class Manifest:
     #: One entry per resume whose config differed: {"at_frame": n, "changes": {key: [old,
     #: new]}}; `config` is always the config in force now.
     resumes: list[dict[str, Any]] = field(default_factory=list)
+    #: A camera run's device: source, name, serial, colour intrinsics, depth units (m per
+    #: unit and units per metre), frame rate, whether rs.align ran, the recording's path.
+    camera: dict[str, Any] = field(default_factory=dict)
 
     def slam_config(self) -> SlamConfig:
         return from_dict(SlamConfig, drop_retired(self.config))
@@ -165,7 +168,7 @@ class RunFolder:
 #: (dotted keys, or section prefixes ending in ".").
 SAFE_ON_RESUME: tuple[str, ...] = ("system.device", "system.threads", "system.checkpoint_every",
                                    "system.refine_checkpoint_s", "system.background_writes",
-                                   "mesh.", "eval.", "smoothing.")
+                                   "mesh.", "eval.", "smoothing.", "camera.")
 
 
 def _safe(key: str) -> bool:

@@ -16,6 +16,7 @@ from slamcore.config.presets import (
     validate,
 )
 from slamcore.config.sections import (
+    CameraConfig,
     DecoderConfig,
     EncodingConfig,
     EvalConfig,
@@ -48,6 +49,7 @@ __all__ = [
     "PRESETS",
     "SINGLE_ACTIVATIONS",
     "THESIS_RULE",
+    "CameraConfig",
     "DecoderChoice",
     "DecoderConfig",
     "EncodingConfig",

@@ -453,6 +453,19 @@ class RealtimeConfig:
 
 
 @dataclass(frozen=True)
+class CameraConfig:
+    """A live camera's streams (`slam run --camera realsense[:SERIAL]`; a recording plays what
+    it holds)."""
+
+    #: Width of the depth and colour streams asked of the camera (pixels).
+    width: int = setting(640, ge=1)
+    #: Height of the depth and colour streams asked of the camera (pixels).
+    height: int = setting(480, ge=1)
+    #: Frame rate asked of the camera (frames per second).
+    fps: int = setting(30, ge=1)
+
+
+@dataclass(frozen=True)
 class SystemConfig:
     """Process-wide settings."""
 
@@ -485,4 +498,5 @@ class SlamConfig:
     mesh: MeshConfig = dataclasses.field(default_factory=MeshConfig)
     eval: EvalConfig = dataclasses.field(default_factory=EvalConfig)
     realtime: RealtimeConfig = dataclasses.field(default_factory=RealtimeConfig)
+    camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
     system: SystemConfig = dataclasses.field(default_factory=SystemConfig)

@@ -53,6 +53,8 @@ class ProgressEvent:
     lost: int = 0
     message: str = ""
     saved: int = -1
+    dropped: int = 0  # frames dropped so far (a live run: they arrived during another)
+    camera_fps: float = float("nan")  # the rate a camera's frames arrive at
 
 
 ProgressCallback = Callable[[ProgressEvent], None]

@@ -22,8 +22,8 @@ from slamcore.slam.pose import constant_velocity, relative_motion
 from slamcore.slam.system import Mode
 from slamcore.slam.tracker import Tracker
 from slamcore.utils.runtime import make_generator
-from slamcore.workflows.run import frame_loop as frame_loop_module
-from slamcore.workflows.run.frame_loop import LiveClock
+from slamcore.workflows.run import feed as feed_module
+from slamcore.workflows.run.feed import LiveClock
 from tests.slam.fitted import gt_pose, tiny_system
 
 TARGET = torch.tensor([0.3, -0.2, 0.1])
@@ -96,7 +96,7 @@ class _FakeTime:
 def test_live_clock_drops_late_frames_and_waits_when_early(monkeypatch: pytest.MonkeyPatch
                                                            ) -> None:
     fake = _FakeTime()
-    monkeypatch.setattr(frame_loop_module, "time", fake)
+    monkeypatch.setattr(feed_module, "time", fake)
     clock = LiveClock(np.arange(10) * 0.1)  # a 10 Hz camera
     assert clock.advance(0) == 0  # the clock starts
     fake.now += 0.35  # the system took 0.35 s on frame 0: frames 1 and 2 were missed
@@ -116,7 +116,7 @@ class _TickingTime(_FakeTime):
 
 def test_live_clock_starts_at_the_frame_it_is_given_however_slow_the_clock_read(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(frame_loop_module, "time", _TickingTime())
+    monkeypatch.setattr(feed_module, "time", _TickingTime())
     clock = LiveClock(np.arange(10) * 0.05)  # a 20 Hz camera: a tick is over one frame
     assert clock.advance(1) == 1
     assert clock.advance(2) == 2  # one tick later: frame 2 has arrived, frame 3 not yet

@@ -113,7 +113,7 @@ def write_recording(path: Path, frames: Iterable[Frame], intrinsics: Intrinsics,
             start = start or (time.perf_counter(), frame.timestamp)
             if paced:
                 time.sleep(max(0.0, frame.timestamp - start[1] - (time.perf_counter() - start[0])))
-            images = [rgb_to_uint8(frame.rgb)]
+            images: list[np.ndarray] = [rgb_to_uint8(frame.rgb)]
             if with_depth:
                 images.insert(0, depth_to_units(frame.depth, depth_scale))
             device.send(k, frame.timestamp, images)

@@ -32,6 +32,7 @@ from slamcore.data.preprocess import (
     parse_size,
     sample_evenly,
 )
+from slamcore.data.realsense.recording import RecordedFrames, is_realsense_recording
 from slamcore.data.rosbag.sequence import read_bag_sequence
 from slamcore.data.rosbag.topics import TopicChoice, TopicInfo, is_bag, open_bag, topics_of
 from slamcore.data.sequence import META_FILE, write_sequence
@@ -43,6 +44,7 @@ from slamcore.workflows.prepare.sources import (
     dataset_source,
     is_mesh_source,
     parser_options,
+    realsense_source,
     render_source,
     synthetic_scenes,
     synthetic_source,
@@ -52,7 +54,7 @@ from slamcore.workflows.progress import ProgressCallback, ProgressEvent, no_prog
 
 log = logging.getLogger(__name__)
 
-KINDS = (*PARSERS, "synthetic", "render", "rosbag")
+KINDS = (*PARSERS, "synthetic", "render", "rosbag", "realsense")
 
 __all__ = ["KINDS", "PrepareOptions", "PrepareResult", "TopicInfo", "bag_topics", "default_output", "parse_bounds",
            "parse_crop", "parse_frame_range", "parse_size", "prepare", "synthetic_scenes"]
@@ -116,6 +118,25 @@ def _prepare_bag(path: Path, out: Path | None, options: PrepareOptions,
                             f"{len(src.has_pose)} frames of {src.root}")
         meta = _convert(src, Preprocessor(pre_opts, src.intrinsics), indices, out, progress)
     return PrepareResult(sequence_dir=out, written=_written(out), meta=meta, kind="rosbag",
+                         source_root=path)
+
+
+def _prepare_realsense(path: Path, out: Path | None, pre_opts: PreprocessOptions,
+                       progress: ProgressCallback) -> PrepareResult:
+    """A RealSense recording, played as fast as it is read (every frame)."""
+    out = Path(out) if out else default_output(path)
+    _check_output(out)
+    frames = RecordedFrames(path)
+    try:
+        src = realsense_source(frames)
+        indices = pre_opts.frames.indices(len(src.has_pose))
+        if not indices:
+            raise DataError(f"--frames {pre_opts.frames} selects none of the "
+                            f"{len(src.has_pose)} frames of {src.root}")
+        meta = _convert(src, Preprocessor(pre_opts, src.intrinsics), indices, out, progress)
+    finally:
+        frames.close()
+    return PrepareResult(sequence_dir=out, written=_written(out), meta=meta, kind="realsense",
                          source_root=path)
 
 
@@ -246,6 +267,8 @@ def prepare(source: Path | str, out: Path | None = None, kind: str | None = None
     if kind is not None and kind not in KINDS:
         raise ConfigError(f"unknown --kind '{kind}' (valid: {', '.join(KINDS)})")
     pre_opts = _preprocess_options(options, synthetic, rendered)
+    if kind == "realsense" or (kind is None and is_realsense_recording(Path(source))):
+        return _prepare_realsense(Path(source), out, pre_opts, progress)
     if kind == "rosbag" or (kind is None and not synthetic and is_bag(Path(source))):
         return _prepare_bag(Path(source), out, options, pre_opts, progress)
     root: Path | None = None

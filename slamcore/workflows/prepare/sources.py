@@ -25,6 +25,7 @@ from slamcore.data.meshrender import (
 from slamcore.data.parsers import ParserOptions, RawSequence
 from slamcore.data.parsers.common import DEFAULT_FPS, apply_camera_flags
 from slamcore.data.preprocess import parse_size
+from slamcore.data.realsense.recording import RecordedFrames
 from slamcore.data.rosbag.sequence import BagSequence
 from slamcore.errors import ConfigError, DataError
 from slamcore.formats.images import DEPTH_MAX_UNITS
@@ -143,6 +144,15 @@ def bag_source(bag: BagSequence) -> Source:
                    root=str(bag.path.resolve()), intrinsics=bag.intrinsics, load=bag.load,
                    has_pose=[f.pose is not None for f in bag.frames],
                    depth_scale=bag.depth_scale, undistorted=bag.distortion is not None)
+
+
+def realsense_source(frames: RecordedFrames) -> Source:
+    """A RealSense recording (no poses: bounds from its first frame); intrinsics and depth
+    units are the recorded device's."""
+    path = frames.path.resolve()
+    return Source(name=path.stem, source_format="realsense", root=str(path),
+                  intrinsics=frames.info.intrinsics, load=frames.load,
+                  has_pose=[False] * len(frames), depth_scale=frames.info.depth_scale)
 
 
 def synthetic_source(opts: PrepareOptions) -> Source:

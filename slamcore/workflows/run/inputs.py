@@ -10,10 +10,12 @@ from pathlib import Path
 from slamcore.config import PRESETS, SlamConfig, validate
 from slamcore.data.sequence import Sequence
 from slamcore.errors import DataError
+from slamcore.geometry.intrinsics import Intrinsics
 
 #: The dataset preset (Co-SLAM's budget for that kind of data) of each source format.
 PRESET_FOR_SOURCE = {"tum": "tum", "replica": "replica", "scannet": "scannet",
-                     "synthetic": "synthetic", "sevenscenes": "scannet", "folder": "replica"}
+                     "synthetic": "synthetic", "sevenscenes": "scannet", "folder": "replica",
+                     "realsense": "replica"}
 #: Where the default preset is not the dataset preset: the generator's sequences (the
 #: bundled sample among them) default to `quick`, well under a minute on 2 cores.
 DEFAULT_PRESET_FOR_SOURCE = {**PRESET_FOR_SOURCE, "synthetic": "quick"}
@@ -44,15 +46,22 @@ def suggest_realtime_preset(sequence: Path) -> str:
     return name if name in PRESETS else "realtime"
 
 
-def working_sequence(seq: Sequence, cfg: SlamConfig) -> Sequence:
-    """The sequence read at the realtime working resolution (aspect kept, never upscaled)."""
+def working_size(intr: Intrinsics, cfg: SlamConfig) -> tuple[int, int]:
+    """(width, height) frames of `intr`'s size are read at: the realtime working resolution
+    (aspect kept, never upscaled), or their own size outside realtime."""
+    w, h = intr.width, intr.height
     if not cfg.realtime.enabled:
-        return seq
-    w, h = seq.intrinsics.width, seq.intrinsics.height
+        return w, h
     scale = min(1.0, cfg.realtime.working_width / w, cfg.realtime.working_height / h)
     if scale >= 1.0:
-        return seq
-    return seq.resized(max(1, round(w * scale)), max(1, round(h * scale)))
+        return w, h
+    return max(1, round(w * scale)), max(1, round(h * scale))
+
+
+def working_sequence(seq: Sequence, cfg: SlamConfig) -> Sequence:
+    """The sequence read at the realtime working resolution (aspect kept, never upscaled)."""
+    size = working_size(seq.intrinsics, cfg)
+    return seq if size == (seq.intrinsics.width, seq.intrinsics.height) else seq.resized(*size)
 
 
 def open_inputs(sequence: Path, cfg: SlamConfig) -> Sequence:

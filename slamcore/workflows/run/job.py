@@ -10,6 +10,7 @@ from pathlib import Path
 
 from slamcore.config import SlamConfig
 from slamcore.slam.system import Mode
+from slamcore.workflows.run.camera import CameraRun, CaptureOutcome
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,8 @@ class SlamJob:
     should_stop: Callable[[], bool] | None = None
     force: bool = False  # run a finished run folder again from its first frame
     allow_changes: bool = False  # resume with settings other than the run's (recorded)
+    #: A camera to read instead of `sequence` (workflows/run/camera.py; SLAM mode only).
+    camera: CameraRun | None = None
 
 
 @dataclass(frozen=True)
@@ -57,3 +60,4 @@ class SlamSummary:
     #: smoothed (`smoothing.enabled` off, MAP mode, or not finished).
     smoothed_max_m: float | None = None
     ate_before_smoothing_m: float | None = None  # ATE of the poses the smoother started from
+    capture: CaptureOutcome | None = None  # a camera run's capture (None: a sequence's run)

@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slamcore.data.frame import Frame
-from slamcore.data.sequence import Sequence
 from slamcore.slam.system import FrameReport, SlamSystem
+from slamcore.workflows.run.feed import RunSource
 
 
 @dataclass(frozen=True)
@@ -29,11 +29,11 @@ class FrameEvent:
     frame: Frame
     report: FrameReport
     system: SlamSystem
-    sequence: Sequence
+    sequence: RunSource
 
 
 class FrameObserver(Protocol):
-    def start(self, sequence: Sequence) -> None:
+    def start(self, sequence: RunSource) -> None:
         """Before the first frame (ground truth, intrinsics, bounds are known)."""
         ...
 
@@ -52,7 +52,7 @@ class Observers:
     def __init__(self, observers: Seq[FrameObserver] = ()) -> None:
         self.observers = tuple(observers)
 
-    def start(self, sequence: Sequence) -> None:
+    def start(self, sequence: RunSource) -> None:
         for o in self.observers:
             o.start(sequence)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Callable
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -35,7 +36,14 @@ from slamcore.workflows.progress import (
     ProgressEvent,
     no_progress,
 )
-from slamcore.workflows.run.frame_loop import frame_loop, trajectory_ate
+from slamcore.workflows.run.camera import (
+    CameraRun,
+    CaptureState,
+    check_new_run_folder,
+    start_capture,
+)
+from slamcore.workflows.run.feed import RunSource, SequenceFeed
+from slamcore.workflows.run.frame_loop import Frames, frame_loop, trajectory_ate
 from slamcore.workflows.run.inputs import open_inputs
 from slamcore.workflows.run.job import SlamJob as SlamJob
 from slamcore.workflows.run.job import SlamSummary as SlamSummary
@@ -66,7 +74,7 @@ def _known_poses(job: SlamJob, seq: Sequence) -> np.ndarray | None:
     return match_timestamps(seq.timestamps, read_tum(path), path)
 
 
-def field_box(seq: Sequence, cfg: SlamConfig) -> torch.Tensor:
+def field_box(seq: RunSource, cfg: SlamConfig) -> torch.Tensor:
     """The field's starting bounds: the sequence's, grown by `field.margin` metres on every
     side. Shape: (2, 3) float32."""
     lo, hi = np.asarray(seq.bounds, dtype=np.float64)
@@ -74,7 +82,7 @@ def field_box(seq: Sequence, cfg: SlamConfig) -> torch.Tensor:
     return torch.as_tensor(np.stack([lo - m, hi + m]), dtype=torch.float32)
 
 
-def check_cameras_in_bounds(seq: Sequence, poses: np.ndarray | None) -> None:
+def check_cameras_in_bounds(seq: RunSource, poses: np.ndarray | None) -> None:
     """The field only covers the scene bounds: the start camera must lie inside them (an
     error), and later ground-truth cameras outside are reported (a warning)."""
     if poses is None:
@@ -94,11 +102,11 @@ def check_cameras_in_bounds(seq: Sequence, poses: np.ndarray | None) -> None:
                     int(outside.sum()), int(np.argmax(outside)))
 
 
-def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
-              field: SceneField) -> tuple[RunFolder, Manifest]:
+def _open_run(job: SlamJob, seq: RunSource, device: torch.device, field: SceneField,
+              capture: CaptureState | None = None) -> tuple[RunFolder, Manifest]:
     run = RunFolder(job.run)
     fingerprint = seq.fingerprint()
-    if run.exists():
+    if run.exists() and capture is None:
         manifest = run.read_manifest()
         track = job.mode == Mode.TRACK
         changes = check_compatible(manifest, job.cfg, fingerprint, job.run,
@@ -112,10 +120,11 @@ def _open_run(job: SlamJob, seq: Sequence, device: torch.device,
         return run, manifest
     if job.mode == Mode.TRACK:
         raise RunFolderError(f"{job.run} holds no field to track against: run `slam map` first")
-    manifest = Manifest(sequence=str(job.sequence.resolve()), fingerprint=fingerprint,
+    manifest = Manifest(sequence=str(seq.path.resolve()), fingerprint=fingerprint,
                         config=to_dict(job.cfg), mode=Mode(job.mode).value,
                         device=device_name(device),
-                        architecture=dataclasses.asdict(field.describe()))
+                        architecture=dataclasses.asdict(field.describe()),
+                        camera={} if capture is None else capture.record())
     run.write_manifest(manifest)
     return run, manifest
 
@@ -130,7 +139,7 @@ class SmoothOutcome:
     written: tuple[Path, ...] = ()
 
 
-def _smooth(system: SlamSystem, mode: Mode, out: RunFolder, seq: Sequence) -> SmoothOutcome:
+def _smooth(system: SlamSystem, mode: Mode, out: RunFolder, seq: RunSource) -> SmoothOutcome:
     """The trajectory smoother (`smoothing.enabled`) on the estimated poses (not MAP's, which
     are given), the poses before it kept as poses_before_smoothing.tum."""
     traj = system.frame_trajectory() if system.cfg.smoothing.enabled and mode != Mode.MAP else None
@@ -218,49 +227,117 @@ def run_job(job: SlamJob, progress: ProgressCallback = no_progress,
         watch.close()
 
 
-def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> SlamSummary:
+@dataclass
+class _Inputs:
+    """A job's frames before its run folder opens: `frames(start)` the feed from the frame
+    to resume at; `sequence` the prepared sequence (None for a camera)."""
+
+    source: RunSource
+    total: int
+    frames: Callable[[int], Frames]
+    sequence: Sequence | None = None
+    camera: CaptureState | None = None
+
+
+def _sequence_inputs(job: SlamJob) -> _Inputs:
     seq = open_inputs(job.sequence, job.cfg)  # every key and the first frame, before any write
-    device = resolve_device(job.cfg.system.device)
-    torch.manual_seed(job.cfg.system.seed)
-    bounds = field_box(seq, job.cfg).to(device)
-    field = SceneField(job.cfg.field, bounds, make_generator(job.cfg.system.seed)).to(device)
+    live = job.cfg.realtime.enabled and not job.cfg.realtime.offline
+    return _Inputs(seq, len(seq), lambda start: Frames(SequenceFeed(seq, start, live), seq,
+                                                       len(seq)), seq)
+
+
+def _load_kernels(field: SceneField, device: torch.device, progress: ProgressCallback) -> None:
     progress(ProgressEvent(stage=KERNEL_STAGE, done=0, total=1, message="loading the kernels "
                            "(a machine's first run compiles them: ~30-60 s)"))
     field.warm_up(device)  # a first-ever kernel build stays out of the frame timing
     progress(ProgressEvent(stage=KERNEL_STAGE, done=1, total=1, message="kernels ready"))
-    run, manifest = _open_run(job, seq, device, field)
-    if _is_complete(manifest, job):
+
+
+def _new_field(job: SlamJob, source: RunSource, device: torch.device) -> SceneField:
+    torch.manual_seed(job.cfg.system.seed)
+    bounds = field_box(source, job.cfg).to(device)
+    return SceneField(job.cfg.field, bounds, make_generator(job.cfg.system.seed)).to(device)
+
+
+def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> SlamSummary:
+    device = resolve_device(job.cfg.system.device)
+    if job.camera is None:
+        inputs = _sequence_inputs(job)
+        field = _new_field(job, inputs.source, device)
+        _load_kernels(field, device, progress)
+    else:  # the kernels load before the capture starts: no frame is dropped meanwhile
+        check_new_run_folder(job.run, job.force)
+        _load_kernels(SceneField(job.cfg.field, torch.tensor([[-1.0] * 3, [1.0] * 3])).to(device),
+                      device, progress)
+        inputs = _camera_inputs(job, job.camera)
+        field = _new_field(job, inputs.source, device)
+    try:
+        return _run_frames(job, inputs, field, device, progress, watch)
+    finally:
+        if inputs.camera is not None:
+            inputs.camera.close()
+
+
+def _camera_inputs(job: SlamJob, camera: CameraRun) -> _Inputs:
+    capture = start_capture(camera, job.cfg)
+    source = capture.source
+    return _Inputs(source, 0, lambda start: Frames(capture.feed, source, 0), camera=capture)
+
+
+def _run_frames(job: SlamJob, inputs: _Inputs, field: SceneField, device: torch.device,
+                progress: ProgressCallback, watch: Observers) -> SlamSummary:
+    source, seq = inputs.source, inputs.sequence
+    run, manifest = _open_run(job, source, device, field, inputs.camera)
+    if _is_complete(manifest, job) and seq is not None:
         return _complete_summary(run, seq)
-    system = SlamSystem(job.cfg, field, seq.intrinsics, bounds,
+    system = SlamSystem(job.cfg, field, source.intrinsics, field.bounds.clone(),
                         make_generator(job.cfg.system.seed, device), Mode(job.mode))
     system.on_first_step = lambda done, total: progress(
         ProgressEvent(stage=FIRST_FRAME_STAGE, done=done, total=total,
                       message="first frame: mapping iterations"))
     loop = restore_loop(run, Mode(job.mode), job.force, system, device)
-    known = _known_poses(job, seq)
-    check_cameras_in_bounds(seq, known)
+    known = _known_poses(job, seq) if seq is not None else None
+    check_cameras_in_bounds(source, known)
     if job.mode == Mode.MAP and known is None:
         raise DataError(f"{job.sequence} has no ground-truth poses to map with; use --poses RUN")
-    written = frame_loop(job, seq, system, known, loop, run, manifest, device, progress, watch)
+    frames = inputs.frames(loop.next_frame)
+    try:
+        written, ended = frame_loop(job, frames, system, known, loop, run, manifest, device,
+                                    progress, watch)
+    finally:
+        frames.feed.close()
+    capture = inputs.camera
+    if capture is not None:
+        written = [*written, *capture.finish(manifest)]
+    finished = ended if seq is None else loop.next_frame >= len(seq)
+    return _finish_job(job, run, manifest, system, loop, device, progress, source, finished,
+                       written, capture)
+
+
+def _finish_job(job: SlamJob, run: RunFolder, manifest: Manifest, system: SlamSystem,
+                loop: LoopState, device: torch.device, progress: ProgressCallback,
+                source: RunSource, finished: bool, written: list[Path],
+                capture: CaptureState | None) -> SlamSummary:
+    """After the frame loop: the final refinement, the smoothing and the run's last files
+    when every frame is done; the summary."""
     frames_traj = system.frame_trajectory()  # the frame loop's poses, before any refinement
-    ate_frames = trajectory_ate(frames_traj, seq)
-    finished, refined = loop.next_frame >= len(seq), RefineOutcome(True)
-    smoothed = SmoothOutcome()
+    ate_frames = trajectory_ate(frames_traj, source)
+    refined, smoothed = RefineOutcome(True), SmoothOutcome()
     before: list[Path] = []
+    mode = Mode(job.mode)
     if finished:
         if not manifest.progress.finished or job.force:
-            before = save_poses_before_refinement(outputs_folder(run, Mode(job.mode)), system,
-                                                  frames_traj)
+            before = save_poses_before_refinement(outputs_folder(run, mode), system, frames_traj)
             refined = refine_job(system, run, device, progress, job.should_stop)
         if refined.finished:
             loop.refine_s = refined.seconds
-            smoothed = _smooth(system, Mode(job.mode), outputs_folder(run, Mode(job.mode)), seq)
-            written = [*before, *smoothed.written,
-                       *_finish(run, manifest, system, loop, device, Mode(job.mode))]
+            smoothed = _smooth(system, mode, outputs_folder(run, mode), source)
+            written = [*written, *before, *smoothed.written,
+                       *_finish(run, manifest, system, loop, device, mode)]
         else:
             written = [*written, *before, *refined.written]
     done = finished and refined.finished
-    ate = trajectory_ate(system.frame_trajectory(), seq) if done else ate_frames
+    ate = trajectory_ate(system.frame_trajectory(), source) if done else ate_frames
     return SlamSummary(run.path, system.counters.processed, system.counters.lost,
                        system.counters.skipped, loop.dropped, loop.elapsed_s, loop_fps(loop),
                        device_name(device),
@@ -272,7 +349,8 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
                        refine_done=refined.done, refine_total=refined.total,
                        refine_resumed_at=refined.resumed_at, smoothed_max_m=smoothed.moved_m,
                        ate_before_smoothing_m=None if np.isnan(smoothed.ate_before_m)
-                       else smoothed.ate_before_m)
+                       else smoothed.ate_before_m,
+                       capture=None if capture is None else capture.outcome())
 
 
 def run_config(run_dir: Path, overrides: list[str]) -> SlamConfig:

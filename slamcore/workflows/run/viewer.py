@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from slamcore.data.sequence import Sequence
 from slamcore.errors import ConfigError
 from slamcore.formats.images import rgb_to_uint8
 from slamcore.slam.system import SlamSystem
 from slamcore.workflows.mesh import field_mesh, keyframe_points
+from slamcore.workflows.run.feed import RunSource
 from slamcore.workflows.run.observers import FrameEvent, camera_centres
 
 log = logging.getLogger(__name__)
@@ -76,7 +76,7 @@ class RerunViewer:
             self.rec.spawn()
         self._meshed_at = 0
 
-    def start(self, sequence: Sequence) -> None:
+    def start(self, sequence: RunSource) -> None:
         rr = self.rr
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         intr = sequence.intrinsics
@@ -105,7 +105,7 @@ class RerunViewer:
         if report.keyframe:
             self._keyframes(event.system, event.sequence)
 
-    def _keyframes(self, system: SlamSystem, sequence: Sequence) -> None:
+    def _keyframes(self, system: SlamSystem, sequence: RunSource) -> None:
         kf = system.keyframes.poses.detach().cpu().double().numpy()
         axes = kf[:, :3, 2] * self.opts.axis_length
         self.rec.log("world/keyframes", self.rr.Arrows3D(origins=kf[:, :3, 3], vectors=axes,
