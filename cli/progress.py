@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from types import FrameType
@@ -122,8 +122,12 @@ class Display:
         parts = [ev.message] if ev.message else []
         if not math.isnan(ev.loss):
             parts.append(f"loss {ev.loss:.4g}")
+        if not math.isnan(ev.camera_fps):
+            parts.append(f"camera {ev.camera_fps:.1f} fps")
         if not math.isnan(ev.fps):
             parts.append(f"{ev.fps:.2f} fps  lost {ev.lost}")
+        if ev.dropped:
+            parts.append(f"dropped {ev.dropped}")
         if not math.isnan(self.last_ate):
             parts.append(f"ATE so far {self.last_ate * 100:.2f} cm")
         if self.saved >= 0:
@@ -152,13 +156,22 @@ class StopRequest:
 
 
 @contextmanager
-def stop_on_interrupt(display: Display) -> Iterator[StopRequest]:
+def stop_on_interrupt(display: Display,
+                      end_capture: Callable[[], None] | None = None) -> Iterator[StopRequest]:
     """SIGINT handler for a job: the first Ctrl-C asks the job to stop cleanly, the second
-    raises KeyboardInterrupt."""
+    raises KeyboardInterrupt. With `end_capture` (a camera run) the first Ctrl-C ends the
+    capture instead, and the run finishes as a finished run."""
     stop = StopRequest()
     previous = signal.getsignal(signal.SIGINT)
+    capture = [end_capture] if end_capture is not None else []
 
     def handler(signum: int, frame: FrameType | None) -> None:
+        if capture:
+            capture.pop()()
+            display.notify("[yellow]Ctrl-C:[/] capture ended; the run finishes with the "
+                           "frames it processed (the final refinement, then its files; "
+                           "Ctrl-C again stops and saves)")
+            return
         if stop.requested:
             raise KeyboardInterrupt
         stop.requested = True

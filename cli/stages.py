@@ -47,7 +47,8 @@ def _config(sequence: Path, preset: str | None, decoder: DecoderChoice, device: 
 
 def _drive(job: SlamJob, label: str, viewer: str | None = None) -> None:
     """Run the job with its progress display and report it; exit code 130 after a Ctrl-C
-    (the first one stops at the next frame and saves; a second one quits at once).
+    (the first one stops at the next frame and saves; a second one quits at once; a camera
+    run's first Ctrl-C ends the capture and the run finishes, exit 0).
     `viewer`: `--viewer` (rerun is imported only when asked for)."""
     from slamcore.workflows.run.slam import run_job
 
@@ -59,7 +60,8 @@ def _drive(job: SlamJob, label: str, viewer: str | None = None) -> None:
     with progress_bar() as bar:
         display = Display(bar, label)
         try:
-            with stop_on_interrupt(display) as stop:
+            end_capture = None if job.camera is None else job.camera.end_capture
+            with stop_on_interrupt(display, end_capture) as stop:
                 summary = run_job(_with_stop(job, stop), display, observers)
         except KeyboardInterrupt:
             bar.stop()
@@ -82,8 +84,10 @@ def _interrupted(job: SlamJob, display: Display) -> None:
     if display.refine_saved > 0:
         saved += (f" and the final refinement to iteration {display.refine_saved} of "
                   f"{display.refine_total}")
-    console.print(f"[yellow]interrupted:[/] {literal(job.run)} holds {literal(saved)}; run "
-                  "the same command again to resume", highlight=False, soft_wrap=True)
+    again = "run the same command again to resume" if job.camera is None else \
+        "a camera run does not resume (its recording, when written, does: slam run SEQ -o RUN)"
+    console.print(f"[yellow]interrupted:[/] {literal(job.run)} holds {literal(saved)}; "
+                  f"{again}", highlight=False, soft_wrap=True)
 
 
 def _after_first(summary: SlamSummary) -> str:
@@ -113,6 +117,20 @@ def _report_ates(summary: SlamSummary) -> None:
         out.print(f"ATE RMSE {value * 100:.2f} cm{when}", highlight=False)
 
 
+def _report_capture(summary: SlamSummary) -> None:
+    """A camera run: why the capture ended, the camera's and the processing's rates, the
+    dropped frames and the recording."""
+    cap = summary.capture
+    if cap is None:
+        return
+    rate = "" if math.isnan(cap.camera_fps) else f"camera {cap.camera_fps:.1f} fps, "
+    out.print(f"capture ended by {literal(cap.ended)}: {rate}processed {summary.fps:.2f} fps, "
+              f"dropped {summary.dropped}", highlight=False, soft_wrap=True)
+    if cap.record is not None:
+        out.print(f"recorded the {summary.frames + summary.skipped} processed frames as the "
+                  f"prepared sequence {literal(cap.record)}", highlight=False, soft_wrap=True)
+
+
 def _report(summary: SlamSummary) -> None:
     run = literal(summary.run)
     if summary.already_complete:
@@ -137,6 +155,7 @@ def _report(summary: SlamSummary) -> None:
     out.print(f"{state}: {summary.frames} frames in {summary.duration_s:.1f} s "
               f"({summary.fps:.2f} fps on {literal(summary.device)}{_after_first(summary)}), "
               f"lost {summary.lost}, skipped {summary.skipped}{dropped}", highlight=False)
+    _report_capture(summary)
     _report_ates(summary)
     moved = summary.smoothed_max_m
     if moved is not None:
@@ -159,8 +178,19 @@ def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PR
                                           "frames at their timestamps, late ones dropped "
                                           "(preset `realtime`, or `realtime-tum` for "
                                           "TUM frames, unless --preset is given)."),
-            offline: bool = typer.Option(False, "--offline", help="With --realtime: "
-                                         "every frame, as fast as possible (throughput)."),
+            offline: bool = typer.Option(False, "--offline", help="With --realtime or a "
+                                         "--camera recording: every frame, as fast as "
+                                         "possible (throughput)."),
+            camera: str = typer.Option(None, "--camera", help="realsense[:SERIAL] (a "
+                                       "connected RealSense) or realsense:FILE.db3 (a "
+                                       "RealSense recording, played in real time unless "
+                                       "--offline) instead of SEQUENCE; preset realtime "
+                                       "unless --preset; needs the camera extra."),
+            record: Path = typer.Option(None, "--record", help="With --camera: write the "
+                                        "processed frames as a prepared sequence here "
+                                        "(default for a live camera: RUN/sequence)."),
+            no_record: bool = typer.Option(False, "--no-record", help="With --camera: do "
+                                           "not record the processed frames."),
             force: bool = FORCE,
             viewer: str = typer.Option(None, "--viewer", help="rerun (live viewer) or "
                                        "rerun:FILE.rrd (save the stream; needs the "
@@ -174,11 +204,20 @@ def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PR
     )
     from slamcore.workflows.run.runs import default_run_dir
 
+    choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
+    if camera is not None:
+        if sequence is not None:
+            raise typer.BadParameter("--camera reads the camera instead of SEQUENCE: give "
+                                     "one of them")
+        _drive(_camera_job(camera, out_dir, preset, choice, device, seed, sets, config,
+                           offline, record, no_record, force), "run", viewer)
+        return
+    if record is not None or no_record:
+        raise typer.BadParameter("--record and --no-record go with --camera")
     seq = sequence or default_sequence()
     if offline and not realtime:
-        raise typer.BadParameter("--offline needs --realtime")
-    live = ["realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
-    choice = DecoderChoice(decoder, hidden, layers, color_hidden, color_layers)
+        raise typer.BadParameter("--offline needs --realtime or --camera")
+    live = _live(offline)
     cfg = _config(seq, preset or (suggest_realtime_preset(seq) if realtime else None),
                   choice, device, seed, (live if realtime else []) + list(sets or []),
                   config)
@@ -188,6 +227,35 @@ def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PR
     job = SlamJob(seq, out_dir or default_run_dir(seq, cfg), cfg, "slam", force=force,
                   allow_changes=allow_changes)
     _drive(job, "run", viewer)
+
+
+def _live(offline: bool) -> list[str]:
+    return ["realtime.enabled=true", f"realtime.offline={str(offline).lower()}"]
+
+
+def _camera_job(camera: str, out_dir: Path | None, preset: str | None, choice: DecoderChoice,
+                device: str, seed: int | None, sets: list[str] | None, config: Path | None,
+                offline: bool, record: Path | None, no_record: bool, force: bool) -> SlamJob:
+    """`slam run --camera ...`: the camera opened (its errors answered before torch loads)."""
+    from slamcore.config import validate
+    from slamcore.workflows.run.camera import RECORD_FOLDER, open_camera_run, parse_camera
+    from slamcore.workflows.run.runs import default_run_dir
+
+    spec = parse_camera(camera)
+    overrides = [f"system.device={device}", *_live(offline)]
+    if seed is not None:
+        overrides.append(f"system.seed={seed}")
+    cfg = validate(build_config(preset or "realtime", config, overrides + list(sets or []),
+                                choice))
+    run = out_dir or default_run_dir(Path(spec.name), cfg)
+    if no_record:
+        record = None
+    elif record is None and spec.live:
+        record = run / RECORD_FOLDER
+    cam = open_camera_run(spec, cfg, not offline, record, force)
+    from slamcore.workflows.run.slam import SlamJob
+
+    return SlamJob(Path(spec.name), run, cfg, "slam", force=force, camera=cam)
 
 
 @user_errors

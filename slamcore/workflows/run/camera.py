@@ -37,7 +37,7 @@ from slamcore.data.realsense.stream import (
     open_recording,
 )
 from slamcore.data.sequence import Sequence, write_sequence
-from slamcore.errors import CameraError, ConfigError, RunFolderError, SlamError
+from slamcore.errors import CameraError, ConfigError, DataError, RunFolderError, SlamError
 from slamcore.formats.trajectory import Trajectory
 from slamcore.geometry.intrinsics import Intrinsics
 from slamcore.workflows.run.feed import CaptureFeed
@@ -95,18 +95,26 @@ class CameraRun:
     stream: RealSenseStream
     realtime: bool
     record: Path | None = None
-    #: Ends the capture (set by the feed while it runs: the CLI's first Ctrl-C calls it).
-    stop: list[object] = field(default_factory=list)
+    _feeds: list[CaptureFeed] = field(default_factory=list)
 
     @property
     def info(self) -> CameraInfo:
         return self.stream.info
 
+    def end_capture(self) -> None:
+        """End the capture at the frame being processed (safe in a signal handler: it only
+        sets flags); the run then finishes with the frames it processed."""
+        for feed in self._feeds:
+            feed.request_stop("Ctrl-C")
+
 
 def open_camera_run(spec: CameraSpec, cfg: SlamConfig, realtime: bool,
-                    record: Path | None) -> CameraRun:
+                    record: Path | None, force: bool = False) -> CameraRun:
     """Open the camera or the recording (every error a user can meet is raised here, before
     a run folder is written); `realtime` False plays a recording as fast as it is read."""
+    if record is not None and record.exists() and not force:
+        raise DataError(f"--record {record} exists; choose another folder, or pass --force "
+                        "to replace it")
     if spec.live and not realtime:
         raise ConfigError("--offline plays a recording as fast as it is processed; a live "
                           "camera runs at its own rate (leave --offline out)")
@@ -237,7 +245,7 @@ class CaptureState:
                  recorder: SequenceRecorder | None) -> None:
         self.camera, self.feed, self.source, self.recorder = camera, feed, source, recorder
         self.record_path: Path | None = None
-        camera.stop[:] = [feed.stop]
+        camera._feeds[:] = [feed]
 
     def record(self) -> dict[str, Any]:
         """The manifest's `camera` entry: the device, its intrinsics and depth units."""

@@ -156,6 +156,7 @@ class CaptureFeed:
         self._done = False
         self._taken = 0
         self._held: tuple[CameraFrame, int] | None = None
+        self._stop_asked = False
         self.ended = ""  # why the capture ended ("" while running)
         self._thread = threading.Thread(target=self._capture, name="camera-capture",
                                         daemon=True)
@@ -215,6 +216,13 @@ class CaptureFeed:
             self._cond.notify_all()
         self.stream.stop()
 
+    def request_stop(self, why: str) -> None:
+        """`stop` for a signal handler: flags only (no lock), the capture thread ends at its
+        next frame and `take` returns None from now on."""
+        self.ended = self.ended or why
+        self._stop_asked = True
+        self.stream.stop()
+
     def first(self) -> CameraFrame:
         """Wait for the first frame and hold it for the first `take` (the run needs it to
         place its field before the frame loop starts); a `CameraError` when none comes."""
@@ -238,6 +246,8 @@ class CaptureFeed:
         return raw, dropped
 
     def take(self, clock_running: bool) -> Arrival | None:
+        if self._stop_asked:
+            return None
         if self._held is not None:
             (shot, dropped), self._held = self._held, None
         else:
