@@ -27,3 +27,31 @@ def shared_data(name: str) -> Path:
     if not path.is_dir():
         pytest.skip(f"{path} is not present")
     return path
+
+
+#: The bundled sample sequence (40 frames, 320x240, 30 Hz).
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
+
+
+def record_sample(path: Path, paced: bool) -> Path:
+    """A real RealSense recording (librealsense's software device and recorder) of the
+    bundled sample's frames; skips the test where pyrealsense2 is not installed."""
+    pytest.importorskip("pyrealsense2")
+    from slamcore.data.realsense.recorder import write_recording
+    from slamcore.data.sequence import Sequence
+
+    seq = Sequence(SAMPLE)
+    return write_recording(path, seq, seq.intrinsics, seq.meta.depth_scale, paced=paced)
+
+
+@pytest.fixture(scope="session")
+def sample_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The sample as a RealSense recording written as fast as possible (for playback that
+    takes every frame)."""
+    return record_sample(tmp_path_factory.mktemp("realsense") / "sample.db3", paced=False)
+
+
+@pytest.fixture(scope="session")
+def paced_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The sample recorded at its 30 Hz (a real-time playback runs at that rate)."""
+    return record_sample(tmp_path_factory.mktemp("realsense") / "paced.db3", paced=True)

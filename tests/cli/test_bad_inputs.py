@@ -170,6 +170,21 @@ def _changed_settings_run(tmp: Path) -> list[str]:
             "tracking.iterations=9"]
 
 
+def _garbage_db3(tmp: Path) -> Path:
+    path = tmp / "garbage.db3"
+    path.write_bytes(b"not sqlite at all")
+    return path
+
+
+def _colour_only(tmp: Path) -> Path:
+    """A real RealSense recording of the sample's colour stream alone."""
+    from slamcore.data.realsense.recorder import write_recording
+
+    seq = Sequence(SAMPLE)
+    return write_recording(tmp / "colour.db3", (seq.frame(i) for i in range(3)),
+                           seq.intrinsics, seq.meta.depth_scale, paced=False, with_depth=False)
+
+
 CASES = [
     # prepared sequences and folders
     Case("seq-missing", lambda t: ["run", str(t / "nope"), "-o", str(t / "run")],
@@ -281,6 +296,31 @@ CASES = [
     Case("traj-binary", _eval_traj(bytes(range(256))), "est.tum"),
     Case("traj-no-overlap", _eval_traj("".join(f"{100 + i} 0 0 0 0 0 0 1\n" for i in range(10))),
          "timestamps"),
+    # camera (pyrealsense2 is in the test extra; no camera is connected where tests run)
+    Case("camera-bad-kind", lambda t: ["run", "--camera", "kinect", "-o", str(t / "run")],
+         "--camera must be realsense", no_output="run"),
+    Case("camera-none-connected", lambda t: ["run", "--camera", "realsense", "-o",
+                                             str(t / "run")],
+         "no RealSense camera is connected", no_output="run"),
+    Case("camera-serial-missing", lambda t: ["run", "--camera", "realsense:123456789012",
+                                             "-o", str(t / "run")],
+         "no RealSense camera with serial 123456789012 is connected", no_output="run"),
+    Case("camera-offline-live", lambda t: ["run", "--camera", "realsense", "--offline", "-o",
+                                           str(t / "run")],
+         "--offline plays a recording", no_output="run"),
+    Case("camera-file-missing", lambda t: ["run", "--camera", f"realsense:{t / 'nope.db3'}",
+                                           "-o", str(t / "run")],
+         "does not exist", no_output="run"),
+    Case("camera-not-a-recording", lambda t: ["run", "--camera",
+                                              f"realsense:{_garbage_db3(t)}", "-o",
+                                              str(t / "run")],
+         "is not a RealSense recording", no_output="run"),
+    Case("camera-no-depth", lambda t: ["run", "--camera", f"realsense:{_colour_only(t)}",
+                                       "-o", str(t / "run")],
+         "has no depth (z16) stream", no_output="run"),
+    Case("camera-record-alone", lambda t: ["run", "--record", str(t / "rec"), "-o",
+                                           str(t / "run")],
+         "--record and --no-record go with --camera", code=2, no_output="run"),
     # prepare
     Case("prepare-missing", lambda t: ["prepare", str(t / "nope"), "-o", str(t / "out")],
          "nope", no_output="out"),

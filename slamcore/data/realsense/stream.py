@@ -359,9 +359,10 @@ def open_recording(path: Path, realtime: bool = True) -> RealSenseStream:
 def _device(rs: Any, serial: str | None) -> Any:
     devices = list(rs.context().query_devices())
     serials = [str(d.get_info(rs.camera_info.serial_number)) for d in devices]
+    which = "" if serial is None else f" with serial {serial}"
     if not devices:
-        raise CameraError("no RealSense camera is connected (librealsense sees no device); "
-                          "plug one into a USB 3 port, or play a recording with "
+        raise CameraError(f"no RealSense camera{which} is connected (librealsense sees no "
+                          "device); plug one into a USB 3 port, or play a recording with "
                           "--camera realsense:FILE.db3")
     if serial is None:
         return devices[0]
