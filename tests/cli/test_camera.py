@@ -1,0 +1,42 @@
+"""`slam run --camera` and `slam prepare RECORDING.db3` through the installed entry point."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from tests.cli.slam_subprocess import slam, user_env
+
+
+@pytest.mark.slow
+def test_without_pyrealsense2_the_camera_is_one_line_with_the_pip_command(
+        tmp_path: Path) -> None:
+    hidden = tmp_path / "hide"
+    hidden.mkdir()
+    (hidden / "pyrealsense2.py").write_text("raise ImportError('hidden by the test')\n")
+    env = {**user_env(400), "PYTHONPATH": os.pathsep.join(
+        [str(hidden), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    proc = slam("run", "--camera", "realsense", "-o", tmp_path / "run", env=env)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert lines == ["error: RealSense support needs pyrealsense2, which is not installed: "
+                     "pip install 'slam[camera]' (or pip install 'pyrealsense2>=2.55')"]
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_prepare_and_run_a_recording_from_the_command_line(sample_recording: Path,
+                                                           tmp_path: Path) -> None:
+    prep = slam("prepare", sample_recording, "-o", tmp_path / "seq")
+    assert prep.returncode == 0, prep.stderr
+    assert "realsense, 40 frames, 320x240" in prep.stdout
+    run = slam("run", "--camera", f"realsense:{sample_recording}", "--offline", "-o",
+               tmp_path / "run", "--record", tmp_path / "rec", "--set", "system.threads=1",
+               "--set", "mapping.final_iterations=0")
+    text = " ".join(run.stdout.split())
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert f"capture ended by the end of {sample_recording}:" in text
+    assert "dropped 0" in text and f"as the prepared sequence {tmp_path / 'rec'}" in text
+    assert "finished: 40 frames" in text
