@@ -62,14 +62,19 @@ def run_case(path: Path, work: Path, realtime: bool, record: bool,
     return summary, time.perf_counter() - start
 
 
+def _ate(gt: Sequence, path: Path) -> float:
+    """ATE RMSE (m) of a trajectory file against the source's ground truth (NaN: none)."""
+    traj = gt.gt_trajectory()
+    if traj is None or not path.is_file() or len(read_tum(path)) < 3:
+        return math.nan
+    return ate(traj, read_tum(path)).rmse
+
+
 def _row(label: str, s: SlamSummary, gt: Sequence, wall_s: float) -> list[str]:
-    traj = read_tum(s.run / "poses.tum")
-    error = ate(gt.gt_trajectory(), traj).rmse  # type: ignore[arg-type]
     cam = s.capture.camera_fps if s.capture is not None else math.nan
     return [label, f"{cam:.1f}", f"{s.frames}", f"{s.dropped}", f"{s.fps:.2f}",
-            f"{s.fps_after_first:.2f}", cm(s.ate_before_refine_m if s.ate_before_refine_m
-                                           is not None else math.nan),
-            cm(error), f"{s.refine_s:.1f}", f"{wall_s:.1f}"]
+            f"{s.fps_after_first:.2f}", cm(_ate(gt, s.run / "poses_before_refinement.tum")),
+            cm(_ate(gt, s.run / "poses.tum")), f"{s.refine_s:.1f}", f"{wall_s:.1f}"]
 
 
 def main() -> None:

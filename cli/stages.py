@@ -38,11 +38,13 @@ def _config(sequence: Path, preset: str | None, decoder: DecoderChoice, device: 
             seed: int | None, sets: list[str] | None, config: Path | None) -> SlamConfig:
     from slamcore.workflows.run.inputs import suggest_preset
 
-    overrides = [f"system.device={device}"]
-    if seed is not None:
-        overrides.append(f"system.seed={seed}")
     return build_config(preset or suggest_preset(sequence), config,
-                        overrides + list(sets or []), decoder)
+                        _overrides(device, seed) + list(sets or []), decoder)
+
+
+def _overrides(device: str, seed: int | None) -> list[str]:
+    """`--device` and `--seed` as config overrides."""
+    return [f"system.device={device}"] + ([] if seed is None else [f"system.seed={seed}"])
 
 
 def _drive(job: SlamJob, label: str, viewer: str | None = None) -> None:
@@ -242,11 +244,8 @@ def _camera_job(camera: str, out_dir: Path | None, preset: str | None, choice: D
     from slamcore.workflows.run.runs import default_run_dir
 
     spec = parse_camera(camera)
-    overrides = [f"system.device={device}", *_live(offline)]
-    if seed is not None:
-        overrides.append(f"system.seed={seed}")
-    cfg = validate(build_config(preset or "realtime", config, overrides + list(sets or []),
-                                choice))
+    overrides = _overrides(device, seed) + _live(offline) + list(sets or [])
+    cfg = validate(build_config(preset or "realtime", config, overrides, choice))
     run = out_dir or default_run_dir(Path(spec.name), cfg)
     if no_record:
         record = None

@@ -106,6 +106,9 @@ def test_slamcore_layering(path: Path) -> None:
 
 
 BENCH_FILES = sorted((ROOT / "benchmarks").glob("*.py"))
+#: Benchmarks also run by path (`python benchmarks/NAME.py`): the pinned studies' command line
+#: (thesis_tables) and issue 31's (live_camera).
+BY_PATH = ("thesis_tables.py", "live_camera.py")
 
 
 @pytest.mark.parametrize("path", BENCH_FILES, ids=lambda p: str(p.relative_to(ROOT)))
@@ -115,7 +118,7 @@ def test_benchmarks_import_only_the_library_and_themselves(path: Path) -> None:
     assert not bad, f"{path.name} may import slamcore and benchmarks only, not {bad}"
     source = path.read_text()
     assert "spec_from_file_location" not in source, f"{path.name}: import benchmarks.NAME"
-    if path.name != "thesis_tables.py":  # its guarded bootstrap: the pinned studies' spelling
+    if path.name not in BY_PATH:  # their guarded bootstrap: a spelling pinned elsewhere
         assert "sys.path" not in source, f"{path.name}: run as python -m benchmarks.NAME"
 
 
