@@ -37,6 +37,14 @@ CONFIG = typer.Option(None, "--config", help="TOML file of config overrides.")
 ALLOW_CHANGES = typer.Option(False, "--allow-changes", help="Resume a run folder with settings "
                              "other than its own (not field.*); recorded in manifest.json.")
 RUN = typer.Argument(..., help="Run folder.")
+CAMERA = typer.Option(None, "--camera", help="realsense[:SERIAL] (a connected RealSense) or "
+                      "realsense:FILE.db3 (a RealSense recording, played in real time unless "
+                      "--offline) instead of SEQUENCE; preset realtime unless --preset; needs "
+                      "the camera extra.")
+RECORD = typer.Option(None, "--record", help="With --camera: write the processed frames as a "
+                      "prepared sequence here (default for a live camera: RUN/sequence).")
+NO_RECORD = typer.Option(False, "--no-record", help="With --camera: do not record the "
+                         "processed frames.")
 
 _MESH, _EVAL = MeshConfig(), EvalConfig()
 MESH_CULL = typer.Option(None, "--cull", help=f"{listed(CullMode)}: keep what the run's "

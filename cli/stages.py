@@ -11,6 +11,7 @@ import typer
 from cli.common import console, literal, out, print_written, user_errors
 from cli.options import (
     ALLOW_CHANGES,
+    CAMERA,
     COLOR_HIDDEN,
     COLOR_LAYERS,
     CONFIG,
@@ -21,7 +22,9 @@ from cli.options import (
     HIDDEN,
     LAYERS,
     MESH_CULL,
+    NO_RECORD,
     PRESET,
+    RECORD,
     RUN,
     RUN_OUT,
     SEED,
@@ -183,16 +186,7 @@ def run_cmd(sequence: Path = SEQUENCE, out_dir: Path = RUN_OUT, preset: str = PR
             offline: bool = typer.Option(False, "--offline", help="With --realtime or a "
                                          "--camera recording: every frame, as fast as "
                                          "possible (throughput)."),
-            camera: str = typer.Option(None, "--camera", help="realsense[:SERIAL] (a "
-                                       "connected RealSense) or realsense:FILE.db3 (a "
-                                       "RealSense recording, played in real time unless "
-                                       "--offline) instead of SEQUENCE; preset realtime "
-                                       "unless --preset; needs the camera extra."),
-            record: Path = typer.Option(None, "--record", help="With --camera: write the "
-                                        "processed frames as a prepared sequence here "
-                                        "(default for a live camera: RUN/sequence)."),
-            no_record: bool = typer.Option(False, "--no-record", help="With --camera: do "
-                                           "not record the processed frames."),
+            camera: str = CAMERA, record: Path = RECORD, no_record: bool = NO_RECORD,
             force: bool = FORCE,
             viewer: str = typer.Option(None, "--viewer", help="rerun (live viewer) or "
                                        "rerun:FILE.rrd (save the stream; needs the "

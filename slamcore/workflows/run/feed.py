@@ -36,9 +36,12 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Arrival:
-    """A frame to process, and the frames dropped since the one taken before it."""
+    """A frame to process: `load()` reads it (the frame loop times that as the frame's own
+    work: a read ahead still in flight, a camera frame's alignment); `dropped` the frames
+    dropped since the one taken before it."""
 
-    frame: Frame
+    index: int
+    load: Callable[[], Frame]
     dropped: int = 0
 
 
@@ -127,7 +130,7 @@ class SequenceFeed:
             newest = self.clock.advance(i)  # frame's initial mapping
             dropped, i = newest - i, newest
         self.next = i + 1
-        return Arrival(self.frames.frame(i), dropped)
+        return Arrival(i, lambda: self.frames.frame(i), dropped)
 
     def close(self) -> None:
         self.frames.close()
@@ -248,18 +251,23 @@ class CaptureFeed:
     def take(self, clock_running: bool) -> Arrival | None:
         if self._stop_asked:
             return None
+        shot: CameraFrame | None = None
         if self._held is not None:
             (shot, dropped), self._held = self._held, None
         else:
             raw = self._next_raw()
             if raw is None:
                 return None
-            shot, dropped = self.stream.convert(raw[0]), raw[1]
+            pair, dropped = raw
         index, self._taken = self._taken, self._taken + 1
-        if self.sink is not None:
-            self.sink(index, shot)
-        return Arrival(camera_frame(shot, index, self.stream.info.depth_scale, self.size),
-                       dropped)
+
+        def load() -> Frame:
+            got = shot if shot is not None else self.stream.convert(pair)
+            if self.sink is not None:
+                self.sink(index, got)
+            return camera_frame(got, index, self.stream.info.depth_scale, self.size)
+
+        return Arrival(index, load, dropped)
 
     def close(self) -> None:
         self.stop(self.ended or "closed")

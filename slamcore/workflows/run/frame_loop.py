@@ -13,7 +13,6 @@ import numpy as np
 import torch
 
 from slamcore.checkpoint import Manifest, RunFolder
-from slamcore.data.frame import Frame
 from slamcore.errors import EvaluationError
 from slamcore.eval.trajectory import ate
 from slamcore.formats.trajectory import Trajectory
@@ -21,7 +20,7 @@ from slamcore.slam.frames import FrameTensors
 from slamcore.slam.system import FrameReport, Mode, SlamSystem
 from slamcore.utils.atomic import BackgroundWrites, atomic_write_bytes
 from slamcore.workflows.progress import ProgressCallback, ProgressEvent
-from slamcore.workflows.run.feed import FrameFeed, RunSource
+from slamcore.workflows.run.feed import Arrival, FrameFeed, RunSource
 from slamcore.workflows.run.job import SlamJob
 from slamcore.workflows.run.loop_state import LoopState, loop_fps, save_checkpoint
 from slamcore.workflows.run.observers import FrameEvent, Observers
@@ -99,7 +98,7 @@ def frame_loop(job: SlamJob, frames: Frames, system: SlamSystem, known: np.ndarr
                 ended = True
                 break
             loop.dropped += arrival.dropped
-            report = _step(arrival.frame, system, known, loop, device)
+            report = _step(arrival, system, known, loop, device)
             budget = None if budget is None else budget - 1
             if report is not None and (_checkpoint_due(system, report) or
                                        loop.next_frame == total):
@@ -115,12 +114,13 @@ def frame_loop(job: SlamJob, frames: Frames, system: SlamSystem, known: np.ndarr
     return written, ended  # on disk: leaving BackgroundWrites waited for every write
 
 
-def _step(frame: Frame, system: SlamSystem, known: np.ndarray | None, loop: LoopState,
+def _step(arrival: Arrival, system: SlamSystem, known: np.ndarray | None, loop: LoopState,
           device: torch.device) -> FrameReport | None:
-    """Process `frame` (read ahead by the feed: the wait for it counts in the frame's
-    time); frames with no valid depth are skipped, not fatal."""
-    i = frame.index
+    """Process the frame that arrived (read ahead by the feed: the wait for it counts in the
+    frame's time); frames with no valid depth are skipped, not fatal."""
+    i = arrival.index
     start = time.perf_counter()
+    frame = arrival.load()
     loop.next_frame = i + 1
     loop.frame = frame
     if not (frame.depth > 0).any():
