@@ -42,7 +42,7 @@ CAMERA = typer.Option(None, "--camera", help="realsense[:SERIAL] (a connected Re
                       "--offline) instead of SEQUENCE; preset realtime unless --preset; needs "
                       "the camera extra.")
 RECORD = typer.Option(None, "--record", help="With --camera: write the processed frames as a "
-                      "prepared sequence here (default for a live camera: RUN/sequence).")
+                      "prepared sequence here (default: RUN/sequence).")
 NO_RECORD = typer.Option(False, "--no-record", help="With --camera: do not record the "
                          "processed frames.")
 

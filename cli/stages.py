@@ -243,7 +243,7 @@ def _camera_job(camera: str, out_dir: Path | None, preset: str | None, choice: D
     run = out_dir or default_run_dir(Path(spec.name), cfg)
     if no_record:
         record = None
-    elif record is None and spec.live:
+    elif record is None:  # live or a recording: mesh and eval need the frames on disk
         record = run / RECORD_FOLDER
     cam = open_camera_run(spec, cfg, not offline, record, force)
     from slamcore.workflows.run.slam import SlamJob

@@ -33,10 +33,14 @@ def test_prepare_and_run_a_recording_from_the_command_line(sample_recording: Pat
     assert prep.returncode == 0, prep.stderr
     assert "realsense, 40 frames, 320x240" in prep.stdout
     run = slam("run", "--camera", f"realsense:{sample_recording}", "--offline", "-o",
-               tmp_path / "run", "--record", tmp_path / "rec", "--set", "system.threads=1",
+               tmp_path / "run", "--set", "system.threads=1",
                "--set", "mapping.final_iterations=0")
     text = " ".join(run.stdout.split())
     assert run.returncode == 0, run.stdout + run.stderr
     assert f"capture ended by the end of {sample_recording}:" in text
-    assert "dropped 0" in text and f"as the prepared sequence {tmp_path / 'rec'}" in text
+    record = tmp_path / "run" / "sequence"  # recorded by default, a recording's run too
+    assert "dropped 0" in text and f"as the prepared sequence {record}" in text
     assert "finished: 40 frames" in text
+    mesh = slam("mesh", tmp_path / "run", "--voxel", "0.05")  # reads the recorded frames
+    assert mesh.returncode == 0, mesh.stdout + mesh.stderr
+    assert (tmp_path / "run" / "mesh.ply").is_file()
