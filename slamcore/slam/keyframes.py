@@ -10,11 +10,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch import Tensor
 
-from slamcore.utils.atomic import atomic_write
+from slamcore.formats.npz import write_npz
 
 
 @dataclass(frozen=True)
@@ -132,10 +131,4 @@ class KeyframeStore:
 
     def save_npz(self, path: Path) -> Path:
         """Keyframes for users: frame ids, poses and stored rays as numpy arrays."""
-        arrays = {k: v.numpy() for k, v in self.state().items()}
-
-        def write(p: Path) -> None:
-            with open(p, "wb") as fh:
-                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-
-        return atomic_write(Path(path), write)
+        return write_npz(Path(path), {k: v.numpy() for k, v in self.state().items()})
