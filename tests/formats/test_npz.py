@@ -6,14 +6,15 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from slamcore.formats.npz import write_npz
 
 
 def test_np_load_reads_back_every_array_exactly(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
-    arrays = {"poses": rng.normal(size=(5, 4, 4)).astype(np.float32),
-              "keyframe": np.repeat(np.arange(5), 7), "empty": np.zeros((0, 3))}
+    arrays: dict[str, NDArray[np.generic]] = {"poses": rng.normal(size=(5, 4, 4)).astype(np.float32),
+                                             "keyframe": np.repeat(np.arange(5), 7), "empty": np.zeros((0, 3))}
     path = write_npz(tmp_path / "k.npz", arrays)
     with np.load(path) as back:
         assert sorted(back.files) == sorted(arrays)
