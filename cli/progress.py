@@ -44,19 +44,25 @@ def progress_bar(con: Console = console) -> Progress:
                     transient=False, disable=not con.is_terminal)
 
 
+#: Seconds between the plain lines of a stage without a total (a camera's frames).
+UNBOUNDED_LINE_S = 10.0
+
+
 @dataclass
 class _Stage:
     task: TaskID
     start: float
     last_line: int = 0  # the tenth of the total last printed as a plain line
     done: bool = False
+    last_time: float = 0.0  # when a stage without a total last printed a plain line
 
 
 @dataclass
 class Display:
     """One bar per stage (frames, first-frame mapping, kernel load, refinement, or any
     stage a workflow emits, such as the evaluation's phases). When the console is not a
-    terminal, one plain line when a stage starts, at each tenth of it, and when it ends.
+    terminal, one plain line when a stage starts, at each tenth of it, and when it ends; a
+    stage without a total (a camera's frames) prints one every `UNBOUNDED_LINE_S` seconds.
 
     The frame bar shows the last checkpoint (`saved N`): a kill loses the frames after it;
     the refinement bar the iteration its checkpoint holds, the same way. The frame bar's ATE
@@ -82,9 +88,11 @@ class Display:
         stage = self.stages.get(ev.stage)
         total = ev.total or None
         tenth = int(10 * ev.done / ev.total) if ev.total else 0
+        created = stage is None
         if stage is None:  # a stage resumed part-way prints its next tenth, not this one
-            stage = _Stage(self.bar.add_task(name, total=total, info=info), time.perf_counter(),
-                           last_line=tenth)
+            now = time.perf_counter()
+            stage = _Stage(self.bar.add_task(name, total=total, info=info), now,
+                           last_line=tenth, last_time=now)
             self.stages[ev.stage] = stage
             self._line(name, ev, info, start=True)
         self.bar.update(stage.task, completed=ev.done, total=total, info=info)
@@ -96,6 +104,10 @@ class Display:
         elif tenth > stage.last_line:
             stage.last_line = tenth
             self._line(name, ev, info, start=False, elapsed=time.perf_counter() - stage.start)
+        elif not (ev.total or created) and \
+                time.perf_counter() - stage.last_time >= UNBOUNDED_LINE_S:
+            stage.last_time = time.perf_counter()
+            self._line(name, ev, info, start=False, elapsed=stage.last_time - stage.start)
 
     def notify(self, text: str) -> None:
         """Queue a line for the next event. A signal handler must not print itself: the
@@ -138,7 +150,7 @@ class Display:
               elapsed: float = 0.0) -> None:
         if self.bar.live.console.is_terminal:
             return
-        count = f" {ev.done}/{ev.total}" if ev.total else ""
+        count = f" {ev.done}/{ev.total}" if ev.total else (f" {ev.done}" if ev.done else "")
         when = "" if start else f" ({elapsed:.1f} s)"
         self.bar.live.console.print(f"{literal(name)}{count}{when}  {info}".rstrip(),
                                     highlight=False, soft_wrap=True)

@@ -76,3 +76,24 @@ def test_ctrl_c_during_the_refinement_says_what_its_checkpoint_holds(
                         display)
     assert ("holds frames 0..11 (of 12) and the final refinement to iteration 51 of 100; run "
             "the same command again to resume" in " ".join(sink.getvalue().split()))
+
+
+def test_a_stage_without_a_total_prints_a_plain_line_every_interval(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    lines = io.StringIO()
+    monkeypatch.setattr(progress, "UNBOUNDED_LINE_S", 0.0)  # every event is past the interval
+    with progress_bar(Console(file=lines, force_terminal=False)) as bar:
+        display = Display(bar, "run")
+        for done in range(4):  # a camera's frames: no total
+            display(ProgressEvent(stage="slam", done=done, total=0))
+    printed = [ln for ln in lines.getvalue().splitlines() if ln.startswith("run")]
+    assert [ln.split("(")[0].strip() for ln in printed] == ["run", "run 1", "run 2", "run 3"]
+
+
+def test_without_the_interval_passed_a_stage_without_a_total_stays_quiet() -> None:
+    lines = io.StringIO()
+    with progress_bar(Console(file=lines, force_terminal=False)) as bar:
+        display = Display(bar, "run")
+        for done in range(4):  # all within the first 10 s
+            display(ProgressEvent(stage="slam", done=done, total=0))
+    assert [ln for ln in lines.getvalue().splitlines() if ln.startswith("run")] == ["run"]
