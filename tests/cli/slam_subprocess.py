@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 SLAM = Path(sys.executable).parent / "slam"
@@ -33,3 +34,19 @@ def start(*args: object) -> subprocess.Popen[str]:
     """`slam ARGS...` started in the background, stdout and stderr piped as text."""
     return subprocess.Popen([*COMMAND, *map(str, args)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=user_env())
+
+
+def read_until(proc: subprocess.Popen[str], needle: str, timeout: float,
+                after: str = "") -> str:
+    """stderr up to the first line with `needle` (and after the first with `after`)."""
+    seen = ""
+    end = time.monotonic() + timeout
+    assert proc.stderr is not None
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen += line
+        if needle in line and after in seen:
+            return seen
+    raise AssertionError(f"{needle!r} not seen in: {seen}")

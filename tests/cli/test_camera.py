@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import os
+import signal
+import sys
 from pathlib import Path
 
 import pytest
 
-from tests.cli.slam_subprocess import slam, user_env
+from tests.cli.slam_subprocess import read_until, slam, start, user_env
 
 
 @pytest.mark.slow
@@ -44,3 +47,27 @@ def test_prepare_and_run_a_recording_from_the_command_line(sample_recording: Pat
     mesh = slam("mesh", tmp_path / "run", "--voxel", "0.05")  # reads the recorded frames
     assert mesh.returncode == 0, mesh.stdout + mesh.stderr
     assert (tmp_path / "run" / "mesh.ply").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT")
+def test_ctrl_c_ends_the_capture_and_the_run_finishes(sample_recording: Path,
+                                                      tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    proc = start("run", "--camera", f"realsense:{sample_recording}", "--offline", "-o", run,
+                 "--set", "system.threads=1", "--set", "mapping.final_iterations=20")
+    try:
+        read_until(proc, "first frame 60/60", timeout=240)
+        proc.send_signal(signal.SIGINT)  # a real Ctrl-C, through the CLI's handler
+        out, err = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = " ".join(out.split())
+    assert proc.returncode == 0, out + err  # a finished run, not an interrupted one
+    assert "capture ended by Ctrl-C" in text
+    frames = int(text.split("finished: ")[1].split()[0])
+    assert 1 <= frames < 40
+    poses = [ln for ln in (run / "poses.tum").read_text().splitlines() if ln.strip()]
+    assert len(poses) == frames and (run / "sequence" / "sequence.json").is_file()
+    assert json.loads((run / "timing.json").read_text())["refine_iterations"] == 20

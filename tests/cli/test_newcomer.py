@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import json
 import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -16,7 +14,7 @@ import torch
 
 from slamcore.config import build_config
 from slamcore.workflows.run.slam import SlamJob, run_job
-from tests.cli.slam_subprocess import slam, start
+from tests.cli.slam_subprocess import read_until, slam, start
 
 
 def _flat(text: str) -> str:
@@ -85,22 +83,6 @@ def test_eval_table_keeps_units_and_reports_its_phases(tiny_sequence: Path,
         assert phase in result.stderr
 
 
-def _read_until(proc: subprocess.Popen[str], needle: str, timeout: float,
-                after: str = "") -> str:
-    """stderr up to the first line with `needle` (and after the first with `after`)."""
-    seen = ""
-    end = time.monotonic() + timeout
-    assert proc.stderr is not None
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        seen += line
-        if needle in line and after in seen:
-            return seen
-    raise AssertionError(f"{needle!r} not seen in: {seen}")
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT")
 def test_ctrl_c_saves_every_frame_done_and_says_how_to_resume(tiny_sequence: Path,
@@ -110,7 +92,7 @@ def test_ctrl_c_saves_every_frame_done_and_says_how_to_resume(tiny_sequence: Pat
             "--set", "tracking.iterations=60", "--set", "system.threads=1"]
     proc = start(*args)
     try:
-        _read_until(proc, "run 3/12", timeout=240)
+        read_until(proc, "run 3/12", timeout=240)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
     finally:
@@ -136,7 +118,7 @@ def _signal_at(args: list[str], needle: str, sig: signal.Signals, after: str = "
     stdout, stderr."""
     proc = start(*args)
     try:
-        seen = _read_until(proc, needle, timeout=240, after=after)
+        seen = read_until(proc, needle, timeout=240, after=after)
         proc.send_signal(sig)
         out, err = proc.communicate(timeout=120)
     finally:
