@@ -5,14 +5,18 @@ playback that processing cannot keep up with, and Ctrl-C ending the capture."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from slamcore.config import SlamConfig, build_config
 from slamcore.data.sequence import Sequence
+from slamcore.errors import CameraError
 from slamcore.workflows.mesh import mesh_run
 from slamcore.workflows.prepare.prepare import prepare
 from slamcore.workflows.run.camera import CameraSpec, open_camera_run
@@ -109,3 +113,34 @@ def test_ctrl_c_ends_the_capture_and_the_run_finishes(sample_recording: Path,
 
 
 SAMPLE_META = Path(__file__).resolve().parents[2] / "sample_data" / "sequence.json"
+
+
+class _UnpluggedAfter:
+    """The recording's real stream, failing as `raw_frames` does when a camera stops
+    streaming (a `CameraError` after the frames it delivered) once `n` framesets are out."""
+
+    def __init__(self, stream: Any, n: int) -> None:
+        self._stream, self._n = stream, n
+
+    def raw_frames(self) -> Iterator[tuple[Any, Any]]:
+        for k, raw in enumerate(self._stream.raw_frames()):
+            if k == self._n:
+                self._stream.stop()
+                raise CameraError("no frame from the camera for 5 s (unplugged?)")
+            yield raw
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@pytest.mark.slow
+def test_a_camera_that_stops_streaming_ends_the_run_with_every_processed_frame_saved(
+        sample_recording: Path, tmp_path: Path) -> None:
+    cfg = _cfg()
+    camera = open_camera_run(CameraSpec(file=sample_recording), cfg, False, tmp_path / "rec")
+    camera = dataclasses.replace(camera, stream=_UnpluggedAfter(camera.stream, 15))  # type: ignore[arg-type]
+    summary = run_job(SlamJob(Path("cam"), tmp_path / "run", cfg, "slam", camera=camera))
+    assert summary.finished and summary.frames == 15
+    assert summary.capture is not None and "the camera stream failed" in summary.capture.ended
+    poses = [ln for ln in (tmp_path / "run" / "poses.tum").read_text().splitlines() if ln]
+    assert len(poses) == 15 and len(Sequence(tmp_path / "rec")) == 15
