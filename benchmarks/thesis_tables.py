@@ -128,8 +128,10 @@ def plan(args: argparse.Namespace) -> list[Run]:
 
 
 def record(run: Run, seconds: float | None) -> None:
-    """The run's figures into its record (metrics of both evaluations, commit, run time)."""
-    if run.record is None or not (run.path / "metrics.json").is_file():
+    """The run's figures into its record (metrics of both evaluations, commit, run time); a
+    record once written is kept (a rerun of the stage must not replace the commit and the
+    run time of the run that made it)."""
+    if run.record is None or run.record.is_file() or not (run.path / "metrics.json").is_file():
         return
     body = {"variant": run.variant, "seed": run.seed, "commit": commit(),
             "run_seconds": seconds, "metrics.json": run.metrics("metrics.json"),

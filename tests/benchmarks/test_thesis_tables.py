@@ -87,3 +87,16 @@ def test_a_recorded_run_is_skipped_and_its_record_feeds_the_table(tmp_path: Path
     assert tt._metric(run, "metrics.json", "accuracy_m") == 0.015
     assert tt.run_one(run, tmp_path / "no-sequence", args) is None  # recorded: not run again
     assert not (run.path / "mesh.ply").exists()
+
+
+def test_a_record_is_not_rewritten_by_a_later_stage(tmp_path: Path) -> None:
+    args = _args(tmp_path / "work", "--seeds", "1", "--variants", "relu",
+                 "--record", str(tmp_path / "records"))
+    run = tt.plan(args)[0]
+    run.path.mkdir(parents=True)
+    (run.path / "metrics.json").write_text(json.dumps({"accuracy_m": 0.015}))
+    tt.record(run, 12.0)
+    (run.path / "metrics.json").write_text(json.dumps({"accuracy_m": 0.020}))
+    tt.record(run, None)  # --stage eval, or a restarted study, passing by a recorded run
+    body = json.loads(run.record.read_text())
+    assert body["run_seconds"] == 12.0 and body["metrics.json"]["accuracy_m"] == 0.015
