@@ -98,5 +98,6 @@ def test_a_record_is_not_rewritten_by_a_later_stage(tmp_path: Path) -> None:
     tt.record(run, 12.0)
     (run.path / "metrics.json").write_text(json.dumps({"accuracy_m": 0.020}))
     tt.record(run, None)  # --stage eval, or a restarted study, passing by a recorded run
+    assert run.record is not None
     body = json.loads(run.record.read_text())
     assert body["run_seconds"] == 12.0 and body["metrics.json"]["accuracy_m"] == 0.015
