@@ -15,6 +15,7 @@ import hashlib
 import logging
 import queue
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -192,20 +193,25 @@ class SequenceRecorder:
 
     def __init__(self, out: Path, meta: SequenceMeta) -> None:
         self.out, self.meta = Path(out), meta
-        self._queue: queue.Queue[Frame | None] = queue.Queue()
+        self._queue: queue.Queue[tuple[int, CameraFrame] | None] = queue.Queue()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write, name="sequence-recorder",
                                         daemon=True)
         self._thread.start()
 
     def __call__(self, index: int, shot: CameraFrame) -> None:
-        """Queue a frame (colour kept 8-bit: written as the camera gave it)."""
-        depth = camera_frame(shot, index, self.meta.depth_scale, self.meta.intrinsics).depth
-        self._queue.put(Frame(index, shot.timestamp, shot.rgb, depth))  # type: ignore[arg-type]
+        """Queue a frame; its depth conversion and encoding run on the recorder's thread."""
+        self._queue.put((index, shot))
+
+    def _frames(self) -> Iterator[Frame]:
+        """The queued frames in order (colour kept 8-bit: written as the camera gave it)."""
+        for index, shot in iter(self._queue.get, _END):
+            depth = camera_frame(shot, index, self.meta.depth_scale, self.meta.intrinsics).depth
+            yield Frame(index, shot.timestamp, shot.rgb, depth)  # type: ignore[arg-type]
 
     def _write(self) -> None:
         try:
-            write_sequence(self.out, self.meta, iter(self._queue.get, _END))
+            write_sequence(self.out, self.meta, self._frames())
         except Exception as exc:  # noqa: BLE001 (raised again by close(), in the job's thread)
             self._error = exc
             while self._queue.get() is not _END:  # drain: the frames have nowhere to go

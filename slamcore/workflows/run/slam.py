@@ -233,7 +233,6 @@ class _Inputs:
     to resume at; `sequence` the prepared sequence (None for a camera)."""
 
     source: RunSource
-    total: int
     frames: Callable[[int], Frames]
     sequence: Sequence | None = None
     camera: CaptureState | None = None
@@ -242,8 +241,8 @@ class _Inputs:
 def _sequence_inputs(job: SlamJob) -> _Inputs:
     seq = open_inputs(job.sequence, job.cfg)  # every key and the first frame, before any write
     live = job.cfg.realtime.enabled and not job.cfg.realtime.offline
-    return _Inputs(seq, len(seq), lambda start: Frames(SequenceFeed(seq, start, live), seq,
-                                                       len(seq)), seq)
+    return _Inputs(seq, lambda start: Frames(SequenceFeed(seq, start, live), seq, len(seq)),
+                   seq)
 
 
 def _load_kernels(field: SceneField, device: torch.device, progress: ProgressCallback) -> None:
@@ -281,7 +280,7 @@ def _run_job(job: SlamJob, progress: ProgressCallback, watch: Observers) -> Slam
 def _camera_inputs(job: SlamJob, camera: CameraRun) -> _Inputs:
     capture = start_capture(camera, job.cfg)
     source = capture.source
-    return _Inputs(source, 0, lambda start: Frames(capture.feed, source, 0), camera=capture)
+    return _Inputs(source, lambda start: Frames(capture.feed, source, 0), camera=capture)
 
 
 def _run_frames(job: SlamJob, inputs: _Inputs, field: SceneField, device: torch.device,
